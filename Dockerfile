@@ -25,7 +25,7 @@ COPY schemas /tmp/deixis/schemas
 COPY services /tmp/deixis/services
 RUN pip install "/tmp/deixis${EXTRAS:+[$EXTRAS]}" \
     && mkdir -p /etc/deixis \
-    && cp /tmp/deixis/services/runtime/cells/default.toml /etc/deixis/cell.toml \
+    && cp /tmp/deixis/settings/cells/default.toml /etc/deixis/cell.toml \
     && rm -rf /tmp/deixis \
     && python -c "import pathlib, services.pose as p; m = pathlib.Path(p.__file__).parent / 'models' / 'movenet_multipose_lightning.onnx'; assert m.stat().st_size > 1_000_000, m"
 

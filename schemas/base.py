@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from typing import Annotated, ClassVar
+from typing import Annotated, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -11,6 +11,10 @@ from pydantic import BaseModel, ConfigDict, Field
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Vec3 = tuple[Finite, Finite, Finite]
 Quaternion = tuple[Finite, Finite, Finite, Finite]
+
+#: A hand, as every message, key and setting names it.
+Hand = Literal["left", "right"]
+BOTH_HANDS: tuple[Hand, ...] = ("left", "right")
 
 CAMERA_FRAME_PREFIX = "camera:"
 WORKPLANE_FRAME = "workplane"

@@ -6,12 +6,12 @@ Prefix `deixis/{cell}`; ids are single chunks without wildcards or separators.
 from __future__ import annotations
 
 import re
-from typing import Literal
+
+from schemas.base import Hand
 
 ROOT = "deixis"
 _CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
-Hand = Literal["left", "right"]
 
 
 class KeyError_(ValueError):

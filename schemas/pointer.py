@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import Field, model_validator
 
-from schemas.base import Finite, Message, Point3
+from schemas.base import Finite, Hand, Message, Point3
 
-Hand = Literal["left", "right"]
 
 
 class PointedPoint(Message):

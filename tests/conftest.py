@@ -47,7 +47,7 @@ class Net:
         return [f"zenoh.hub={self.endpoint}", f'zenoh.connect=["{self.endpoint}"]']
 
     def settings(self, *extra: str):  # type: ignore[no-untyped-def]
-        from services.runtime.settings import load_settings
+        from settings import load_settings
 
         return load_settings(None, [*self.overrides(), *extra], environ={})
 

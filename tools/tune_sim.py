@@ -49,7 +49,7 @@ from services.pointer.service import Pointer, _FrameDecoded, intrinsics_of
 from services.pose.backends import make_backend
 from services.pose.tracker import Tracker
 from services.runtime.images import color_array, depth_array, depth_image, rgb_image
-from services.runtime.settings import Settings, SettingsError, load_settings
+from settings import Settings, SettingsError, load_settings
 from services.workspace.startup import initial_workspace
 
 F64 = NDArray[np.float64]

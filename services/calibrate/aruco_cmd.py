@@ -30,7 +30,7 @@ from services.calibrate.reference_csv import write_reference_csv
 from services.calibrate.truth import truth_errors
 from services.cli.jsonview import dumps
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 from services.workspace.file import save_workspace
 
 PROGRESS_INTERVAL_S = 0.5
@@ -128,7 +128,7 @@ def _human(result: CalibrationResult, extra: dict[str, Any]) -> str:
 
 async def calibrate_aruco(settings: Settings, args: argparse.Namespace) -> int:
     board = settings.workspace.board
-    opts = settings.workspace.aruco
+    opts = settings.calibrate.aruco
     samples = args.samples if args.samples is not None else opts.samples
     timeout_s = args.timeout if args.timeout is not None else opts.timeout_s
     if samples < 1 or not timeout_s > 0:

@@ -14,7 +14,7 @@ from pathlib import Path
 from services.calibrate.board_layout import board_drawing
 from services.calibrate.board_pdf import write_pdf
 from services.calibrate.board_png import write_png
-from services.runtime.settings import Settings
+from settings import Settings
 
 DEFAULT_DPI = 150.0
 

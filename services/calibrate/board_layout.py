@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from services.camera.sim.config import BoardConfig
+from settings.board import BoardConfig
 
 Rgb = tuple[float, float, float]
 Kind = Literal["target", "grid"]

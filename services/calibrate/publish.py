@@ -17,7 +17,7 @@ from schemas.codec import DecodeError, decode
 from schemas.workspace import Workspace
 from services.pointer.workspace import WorkspaceModel
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 
 DEFAULT_FILE = "workspace.json"
 

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from services.camera.sim.config import SimConfig
+from settings.sim import SimConfig
 from services.camera.sim.scene import board_corners_camera, world_to_camera
 from services.pointer.geometry import WorkplaneFrame
 

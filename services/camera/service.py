@@ -15,7 +15,7 @@ from services.runtime.images import depth_image, rgb_image
 from services.runtime.lifecycle import ServiceFatal
 from services.runtime.meters import RateMeter
 from services.runtime.node import Node, QueryIn
-from services.runtime.settings import Settings
+from settings import Settings
 
 log = logging.getLogger(__name__)
 

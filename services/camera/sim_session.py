@@ -8,7 +8,7 @@ import time
 from schemas import keys
 from schemas.base import WORKPLANE_FRAME, Point3
 from schemas.interaction import Detection, Detections, Transcript
-from services.camera.sim.config import SimConfig
+from settings.sim import SimConfig
 from services.camera.sim.operator import OperatorModel
 from services.camera.sim.session import DetectionTimeline, SpeechTimeline
 from services.runtime.node import Node

@@ -51,7 +51,7 @@ from services.evaluate.toml_literal import override
 from services.pose.backends import NAMES as BACKEND_NAMES
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
-from services.runtime.settings import Settings, SettingsError, load_settings
+from settings import Settings, SettingsError, load_settings
 
 __all__ = ["run_bench", "stats"]
 

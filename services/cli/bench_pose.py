@@ -27,7 +27,7 @@ from services.pose.backends import make_backend
 from services.pose.backends.onnx_session import default_threads
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 
 log = logging.getLogger(__name__)
 
@@ -133,7 +133,7 @@ async def end_to_end(
 
 def bench_pose(settings: Settings, args: argparse.Namespace) -> dict[str, Any]:
     """The issue's report: inference and end-to-end median/p99, threads, input [h, w], backend."""
-    from services.runtime.settings import load_settings
+    from settings import load_settings
 
     overrides = bench_overrides(settings, list(args.overrides))
     measured = load_settings(args.cell, overrides)

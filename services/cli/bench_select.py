@@ -21,7 +21,7 @@ from services.evaluate.toml_literal import override
 from services.runtime.actions import ActionClient
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
-from services.runtime.settings import Settings, SettingsError
+from settings import Settings, SettingsError
 
 STRATEGY = "gesture-pick"
 #: Extra wait for a result beyond the goal's own timeout (the long poll's answer).

@@ -30,7 +30,7 @@ from schemas import keys
 from services.cli.bench_stats import floor_summary
 from services.cli.cluster import _die_with_parent
 from services.runtime.session import open_session
-from services.runtime.settings import Settings, load_settings
+from settings import Settings, load_settings
 
 READY = "pong ready"
 SEED = 0

@@ -18,7 +18,7 @@ import zenoh
 
 from services.cli.registry import SERVICES
 from services.runtime.session import open_hub
-from services.runtime.settings import Settings, SettingsError
+from settings import Settings, SettingsError
 
 STOP_GRACE_S = 5.0
 PR_SET_PDEATHSIG = 1

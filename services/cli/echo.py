@@ -9,7 +9,7 @@ import sys
 
 from services.cli.jsonview import dumps, sample_to_json
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 
 
 async def _echo(

@@ -19,7 +19,7 @@ from schemas.status import ServiceStatus
 from services.cli.jsonview import dumps
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 
 
 async def check(settings: Settings, service: str, timeout_s: float) -> tuple[bool, dict[str, Any]]:

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from services.runtime.logs import setup_logging
-from services.runtime.settings import Settings, SettingsError, load_settings
+from settings import Settings, SettingsError, load_settings
 
 
 def add_settings_args(parser: argparse.ArgumentParser) -> None:

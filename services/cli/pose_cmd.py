@@ -19,7 +19,7 @@ from schemas.pose import COCO17, Person2D
 from services.cli.jsonview import dumps
 from services.pose.backends import NAMES, BackendError, make_backend
 from services.pose.draw import draw_people
-from services.runtime.settings import Settings
+from settings import Settings
 
 
 def read_rgb(path: str) -> NDArray[np.uint8]:

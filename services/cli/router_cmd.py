@@ -16,7 +16,7 @@ import sys
 import zenoh
 
 from services.runtime.notify import Notifier
-from services.runtime.settings import SettingsError
+from settings import SettingsError
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
 

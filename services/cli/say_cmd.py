@@ -10,7 +10,7 @@ import time
 from schemas import keys
 from schemas.interaction import Transcript
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 
 #: How long to wait for a subscriber (the orchestrator, a strategy) before publishing anyway.
 MATCH_WAIT_S = 3.0

@@ -18,7 +18,7 @@ from schemas.action import TaskFeedback, TaskGoal, TaskResult
 from services.cli.jsonview import dumps
 from services.runtime.actions import ActionClient
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 
 #: Wait this long for the orchestrator's token before sending (the session may be joining).
 SERVER_WAIT_S = 10.0

@@ -24,7 +24,7 @@ from schemas.action import (
 )
 from schemas.codec import DecodeError, decode
 from schemas.sim import SimTruth
-from services.camera.sim.config import SimConfig
+from settings.sim import SimConfig
 from services.runtime.actions import is_terminal
 from services.runtime.bridge import Policy
 from services.runtime.node import Node

@@ -29,7 +29,7 @@ from services.cli.task_judge import TaskJudge, watch_tasks
 from services.cli.truth_errors import TruthErrors
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 
 log = logging.getLogger("deixis.up")
 

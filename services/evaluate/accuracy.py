@@ -23,8 +23,10 @@ import numpy as np
 
 from schemas.pointer import PointedPoint
 from schemas.sim import SimTruth
+from services.pose.backends.simulated import SimulatedBackend, SimulatedPoseSettings
 from services.evaluate.stats import ErrorStats, ratio, summarize
-from services.runtime.settings import Hand, Settings
+from settings.base import Hand
+from settings import Settings
 
 HandRole = Literal["dominant", "non_dominant"]
 ROLES: tuple[HandRole, ...] = ("dominant", "non_dominant")
@@ -340,7 +342,7 @@ def relevant_settings(settings: Settings, source: str) -> dict[str, Any]:
             "backend": s.pose.backend,
             "min_keypoint_score": s.pose.min_keypoint_score,
             **(
-                {"simulated": s.pose.simulated.model_dump()}
+                {"simulated": s.pose.plugin_settings(SimulatedBackend, SimulatedPoseSettings).model_dump()}
                 if s.pose.backend == "simulated"
                 else {}
             ),

@@ -51,7 +51,8 @@ from services.evaluate.toml_literal import override
 from services.pointer.correction import CorrectionError
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
-from services.runtime.settings import Hand, Settings
+from settings.base import Hand
+from settings import Settings
 
 #: Modes in the order the report puts them side by side: the published method first.
 REPORT_MODES: tuple[str, ...] = ("reference", "deixis")

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 import services.evaluate.report  # noqa: F401  (selects the Agg backend before pyplot)
-from services.camera.sim.config import BoardConfig
+from settings.board import BoardConfig
 from services.evaluate.accuracy import PAPER_REFERENCE_MEAN_M, ROLES, Gesture, Sample, SampleKey
 
 CM = 100.0

@@ -14,7 +14,7 @@ from schemas import keys
 from services.cli.cluster import LocalCell
 from services.evaluate.toml_literal import override
 from services.runtime.node import Node
-from services.runtime.settings import Settings, load_settings
+from settings import Settings, load_settings
 
 MODES: tuple[str, ...] = ("deixis", "reference")
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from services.runtime.settings import Settings
+from settings import Settings
 
 
 def run_evaluate(settings: Settings, args: argparse.Namespace) -> int:

@@ -33,7 +33,7 @@ from services.evaluate.accuracy import (
     sample_of,
 )
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 from services.snap.stability import Stability, check
 
 POLL_S = 0.2

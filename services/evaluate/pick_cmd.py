@@ -46,7 +46,7 @@ from services.evaluate.selection_scoring import (
     summarise_pick,
 )
 from services.evaluate.toml_literal import override
-from services.runtime.settings import Settings
+from settings import Settings
 
 #: A small bolt as the default scene has them (diameter, diameter, height), metres.
 BOLT_SIZE_M = (0.018, 0.018, 0.035)

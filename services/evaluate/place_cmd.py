@@ -45,7 +45,7 @@ from services.evaluate.selection_scoring import (
     summarise_place,
 )
 from services.evaluate.toml_literal import override
-from services.runtime.settings import Settings
+from settings import Settings
 
 
 def area_overrides(areas: list[SquareArea]) -> list[str]:

@@ -30,7 +30,7 @@ from services.runtime.actions import ActionClient
 from services.runtime.actions.client import ClientGoal
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
-from services.runtime.settings import Settings, load_settings
+from settings import Settings, load_settings
 
 #: Gesture timing of these protocols (seconds): a shorter rest and lowering than the operator's
 #: defaults (neither changes a selection: the rest still resets the moving averages, and the

@@ -28,11 +28,11 @@ from schemas.workspace import Workspace
 from services.calibrate.averaging import combine
 from services.calibrate.frames import marker_frames
 from services.calibrate.markers import MarkerDetector, MarkerObservation, observe
-from services.camera.sim.config import BoardConfig
+from settings.board import BoardConfig
 from services.pointer.geometry import GeometryError, Intrinsics
 from services.pointer.workspace import WorkspaceModel
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 
 F64 = NDArray[np.float64]
 #: Called with the detections so far per target name (board order).
@@ -284,7 +284,7 @@ async def measure_targets(
     """
     if samples < 1 or not timeout_s > 0:
         raise ValueError(f"need samples >= 1 and timeout_s > 0, got {samples} and {timeout_s}")
-    opts = settings.workspace.aruco
+    opts = settings.calibrate.aruco
     sampler = TargetSampler(
         settings.workspace.board, names, samples, opts.outlier_k, opts.min_depth_pixels
     )

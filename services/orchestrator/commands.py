@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from services.orchestrator.config import TaskName
+from settings.orchestrator import TaskName
 from services.snap.vocabulary import tokens
 
 

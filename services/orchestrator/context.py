@@ -7,7 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from schemas.action import SelectionFeedback, SelectionGoal, SelectionResult
-from services.orchestrator.config import OrchestratorSettings, TaskName
+from settings.orchestrator import OrchestratorSettings, TaskName
 from services.orchestrator.race import Strategies
 
 

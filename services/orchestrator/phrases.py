@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from services.orchestrator.config import TaskName
+from settings.orchestrator import TaskName
 
 
 def doing(task: TaskName, name: str) -> str:

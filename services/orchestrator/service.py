@@ -24,7 +24,7 @@ from services.orchestrator.tasks import Outputs, TaskRunner
 from services.runtime.actions import ActionServer, ServerGoal
 from services.runtime.bridge import Policy
 from services.runtime.node import Node, new_goal_id
-from services.runtime.settings import SettingsError
+from settings import SettingsError
 from services.snap.transcripts import TranscriptGate
 
 log = logging.getLogger(__name__)

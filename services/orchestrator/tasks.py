@@ -13,7 +13,7 @@ from schemas.base import WORKPLANE_FRAME, Point3
 from schemas.interaction import RobotCommand
 from schemas.workspace import Workspace
 from services.orchestrator import phrases
-from services.orchestrator.config import OrchestratorSettings
+from settings.orchestrator import OrchestratorSettings
 from services.orchestrator.context import Selection, SelectionFailed, TaskContext
 from services.orchestrator.fusion import select_fusion
 from services.orchestrator.handover import WristTracker

@@ -27,7 +27,8 @@ from services.runtime.images import ImageError, color_array, depth_array, encode
 from services.runtime.meters import RateMeter, Window
 from services.runtime.node import Node
 from services.runtime.pairing import SeqRing
-from services.runtime.settings import PointerSettings, Settings, SettingsError
+from settings.pointer import PointerSettings
+from settings import Settings, SettingsError
 from services.workspace.live import LiveWorkspace
 from services.workspace.startup import initial_workspace
 

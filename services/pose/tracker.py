@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from schemas.pose import COCO17, Person2D
 from services.pose.boxes import iou_matrix
-from services.runtime.settings import TrackerSettings
+from settings.pose import TrackerSettings
 
 #: Keypoints in common needed before their distance counts.
 MIN_COMMON_KEYPOINTS = 2

@@ -19,7 +19,7 @@ from collections.abc import Awaitable, Callable
 from services.runtime.node import Node
 from services.runtime.notify import Notifier
 from services.runtime.session import connect_endpoints, is_linked, open_session_retrying
-from services.runtime.settings import Settings, SettingsError
+from settings import Settings, SettingsError
 
 log = logging.getLogger(__name__)
 

@@ -33,7 +33,7 @@ from services.runtime.bridge import (
 from services.runtime.counters import Counters
 from services.runtime.logs import RateLimitedLog
 from services.runtime.session import open_session
-from services.runtime.settings import Settings
+from settings import Settings
 
 M = TypeVar("M", bound=Message)
 T = TypeVar("T")

@@ -12,7 +12,8 @@ from typing import Any
 
 import zenoh
 
-from services.runtime.settings import SettingsError, ZenohSettings
+from settings import SettingsError
+from settings.zenoh import ZenohSettings
 
 log = logging.getLogger(__name__)
 

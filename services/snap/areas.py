@@ -6,7 +6,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from services.snap.config import AreaConfig
+from settings.snap import AreaConfig
 
 XY = tuple[float, float]
 

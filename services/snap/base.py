@@ -15,7 +15,7 @@ from typing import ClassVar
 from schemas.action import Candidate, SelectionGoal, SelectionResult
 from schemas.base import WORKPLANE_FRAME, Point3
 from schemas.interaction import Transcript
-from services.snap.config import SnapSettings
+from settings.snap import SnapSettings
 
 
 @dataclass(frozen=True, slots=True)

@@ -19,7 +19,7 @@ from services.runtime.actions import ActionServer, GoalAborted, ServerGoal
 from services.runtime.actions.server import Handler
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
-from services.runtime.settings import Settings, SettingsError
+from settings import Settings, SettingsError
 from services.snap.base import Evidence, Failed, Selected, Strategy, TargetObject, Waiting
 from services.snap.detections import DetectionStore
 from services.snap.evidence import PointHistory, TranscriptHistory

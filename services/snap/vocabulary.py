@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from services.snap.base import TargetObject
-from services.snap.config import VocabularyEntry
+from settings.snap import VocabularyEntry
 
 _WORD = re.compile(r"[a-z0-9]+")
 

@@ -11,7 +11,7 @@ import logging
 from services.pointer.geometry import GeometryError
 from services.pointer.workspace import WorkspaceModel
 from services.runtime.lifecycle import ServiceFatal
-from services.runtime.settings import Settings
+from settings import Settings
 from services.workspace.file import WorkspaceFileError, load_workspace
 
 log = logging.getLogger(__name__)

@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from services.cli.registry import SERVICES
-from services.runtime.settings import DEFAULT_CELL_FILE, load_settings
+from settings import DEFAULT_CELL_FILE, load_settings
 from tests.conftest import ROOT, run_deixis
 
 COMPOSE = ROOT / "deploy" / "docker-compose.yml"

@@ -162,7 +162,7 @@ def test_a_unit_pointing_at_a_missing_file_fails_at_start_with_its_path(
 
 
 def test_the_example_cell_file_is_valid() -> None:
-    from services.runtime.settings import load_settings
+    from settings import load_settings
 
     settings = load_settings(ROOT / "deploy" / "cells" / "realsense.toml", environ={})
     assert settings.camera.source == "realsense" and settings.pose.backend == "movenet"

@@ -16,7 +16,7 @@ from schemas import keys
 from schemas.camera import Frame
 from schemas.codec import decode
 from services.camera.sim.cell import SimulatedCell
-from services.camera.sim.config import SimConfig
+from settings.sim import SimConfig
 from tests.conftest import ROOT, Net, deixis_cmd
 
 if os.environ.get("DEIXIS_REQUIRE_REALSENSE") != "1":

@@ -11,7 +11,7 @@ import pytest
 from services.camera.sim.scene import targets_camera, targets_workplane
 from services.evaluate.target_truth import TargetTruth, TargetTruthError, measure_targets
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 from tests.conftest import Net, run_deixis, start_deixis, stop_deixis
 
 pytestmark = pytest.mark.integration

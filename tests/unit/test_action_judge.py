@@ -13,7 +13,7 @@ from schemas.action import (
 from schemas.base import Point3
 from schemas.interaction import RobotCommand
 from schemas.sim import SimTruth
-from services.camera.sim.config import ScriptConfig, ScriptStep, SimConfig
+from settings.sim import ScriptConfig, ScriptStep, SimConfig
 from services.cli.task_judge import TaskJudge
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from schemas.action import GoalState as S
-from services.camera.sim.config import ScriptConfig, ScriptStep, SimConfig
+from settings.sim import ScriptConfig, ScriptStep, SimConfig
 from services.camera.sim.session import DetectionTimeline, SpeechTimeline
 from services.runtime.actions import InvalidTransition, advance, is_terminal
 

@@ -15,7 +15,7 @@ from services.calibrate.board_layout import board_drawing
 from services.calibrate.board_pdf import write_pdf
 from services.calibrate.board_png import pixels_per_metre, render_png, write_png
 from services.calibrate.markers import MarkerDetector
-from services.camera.sim.config import BoardConfig
+from settings.board import BoardConfig
 from tests.conftest import run_deixis
 
 BOARD = BoardConfig()

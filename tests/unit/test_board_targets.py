@@ -13,7 +13,7 @@ from pydantic import ValidationError
 from services.calibrate.board_layout import board_drawing
 from services.calibrate.board_pdf import write_pdf
 from services.calibrate.board_png import pixels_per_metre, write_png
-from services.camera.sim.config import BoardConfig
+from settings.board import BoardConfig
 
 CORNERS = [100, 101, 102, 103]
 TARGETS = list(range(1, 11))

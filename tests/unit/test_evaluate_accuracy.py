@@ -9,7 +9,7 @@ import pytest
 from schemas.base import WORKPLANE_FRAME, Point3
 from schemas.pointer import PointedPoint
 from schemas.sim import SimTruth
-from services.camera.sim.config import SimConfig
+from settings.sim import SimConfig
 from services.camera.sim.operator import OperatorModel
 from services.evaluate.accuracy import (
     Gesture,

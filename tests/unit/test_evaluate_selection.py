@@ -10,7 +10,7 @@ import pytest
 
 from schemas.action import SelectionGoal
 from schemas.sim import SimTruth
-from services.camera.sim.config import SimConfig
+from settings.sim import SimConfig
 from services.camera.sim.operator import OperatorModel
 from services.camera.sim.scene import aim_point_workplane
 from services.evaluate.pick_cmd import bolt_overrides
@@ -40,9 +40,9 @@ from services.evaluate.selection_scoring import (
     summarise_pick,
     summarise_place,
 )
-from services.runtime.settings import load_settings
+from settings import load_settings
 from services.snap.base import Evidence, PointSample, TargetObject, Waiting
-from services.snap.config import SnapSettings
+from settings.snap import SnapSettings
 from services.snap.gesture_pick import GesturePick
 from services.snap.stability import check
 

@@ -21,7 +21,7 @@ from services.pointer.correction import (
 )
 from services.pointer.service import Pointer
 from services.pointer.workspace import WorkspaceModel
-from services.runtime.settings import SettingsError, load_settings
+from settings import SettingsError, load_settings
 from tests.unit.test_pointer_parts import CORNERS, _depth_with, _person
 from tests.unit.test_pointer_reference import _decoded
 

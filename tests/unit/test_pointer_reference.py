@@ -19,7 +19,7 @@ from services.pointer.reference import (
 from services.pointer.service import Pointer, _FrameDecoded
 from services.pointer.workspace import WorkspaceModel
 from services.runtime.images import depth_image, rgb_image
-from services.runtime.settings import SettingsError, load_settings
+from settings import SettingsError, load_settings
 from tests.unit.test_pointer_parts import CORNERS, INTR, _depth_with, _person
 
 

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from schemas.pose import Person2D
 from services.pose.backends.movenet import MoveNetBackend
-from services.runtime.settings import PoseSettings
+from settings.pose import PoseSettings
 from tests.unit.pose_labels import (
     BASKETBALL1_LEFT,
     BASKETBALL2_LEFT,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from schemas.pose import BBox, Keypoint2D, Person2D
 from services.pose.tracker import Tracker, keypoint_distance
-from services.runtime.settings import TrackerSettings
+from settings.pose import TrackerSettings
 
 ARMS = ("left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist")
 

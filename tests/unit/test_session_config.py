@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from services.runtime.session import build_config
-from services.runtime.settings import SettingsError, load_settings
+from settings import SettingsError, load_settings
 
 
 def test_settings_become_zenoh_config() -> None:

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from services.runtime.settings import SettingsError, load_settings, parse_value
+from settings import SettingsError, load_settings
+from settings.load import parse_value
 
 
 def test_default_cell_loads() -> None:

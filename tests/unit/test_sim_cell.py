@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from schemas.pose import COCO17
 from services.camera.sim import SimConfig, SimulatedCell
-from services.camera.sim.config import BystanderConfig
+from settings.sim import BystanderConfig
 from services.camera.sim.scene import (
     marker_centres_workplane,
     marker_corners_workplane,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from services.camera.sim.config import OperatorConfig, ScriptConfig, ScriptStep, SimConfig
+from settings.sim import OperatorConfig, ScriptConfig, ScriptStep, SimConfig
 from services.camera.sim.operator import OperatorModel, min_jerk
 from services.camera.sim.scene import aim_point_workplane, ray_plane_hit
 

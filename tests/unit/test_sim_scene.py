@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from services.camera.sim.config import CameraConfig, ScriptConfig, ScriptStep, SimConfig
+from settings.sim import CameraConfig, ScriptConfig, ScriptStep, SimConfig
 from services.camera.sim.scene import (
     board_corners_camera,
     camera_to_world,

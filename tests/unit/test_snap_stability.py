@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from services.snap.areas import Area, centroid, contains
 from services.snap.base import Evidence, PointSample, TargetObject
-from services.snap.config import AreaConfig
+from settings.snap import AreaConfig
 from services.snap.nearest import ambiguous, rank
 from services.snap.pointing import best_pointing
 from services.snap.stability import check

@@ -5,7 +5,7 @@ from __future__ import annotations
 from schemas.action import SelectionGoal
 from schemas.interaction import Transcript
 from services.snap.base import Evidence, Failed, PointSample, Selected, TargetObject, Waiting
-from services.snap.config import SnapSettings
+from settings.snap import SnapSettings
 from services.snap.gesture_pick import GesturePick
 from services.snap.gesture_place import GesturePlace
 from services.snap.registry import STRATEGIES, strategy_class

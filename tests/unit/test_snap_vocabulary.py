@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from schemas.interaction import Transcript
-from services.snap.config import SnapSettings
+from settings.snap import SnapSettings
 from services.snap.transcripts import TranscriptGate
 from services.snap.vocabulary import Vocabulary, singular, tokens
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from services.camera.sim import SimConfig, SimulatedCell
-from services.camera.sim.config import ObjectConfig
+from settings.sim import ObjectConfig
 from services.camera.sim.scene import targets_workplane
 from services.evaluate.target_truth import (
     TargetSampler,

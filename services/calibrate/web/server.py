@@ -32,7 +32,7 @@ from services.calibrate.web.frames import LatestFrame
 from services.runtime.bridge import Policy
 from services.runtime.images import ImageError
 from services.runtime.node import Node
-from services.runtime.settings import Settings
+from settings import Settings
 from services.workspace.file import save_workspace
 
 STATIC = Path(__file__).resolve().parent / "static"
@@ -69,7 +69,7 @@ class WebCalibrator:
             lf.frame.info.depth_scale,
             lf.intr,
             self.settings.camera.id,
-            self.settings.workspace.web.depth_window,
+            self.settings.calibrate.web.depth_window,
         )
 
     # --- routes ---------------------------------------------------------------------------
@@ -162,7 +162,7 @@ async def _points(request: web.Request) -> list[list[float]]:
 
 
 async def calibrate_web(settings: Settings, args: argparse.Namespace) -> int:
-    opts = settings.workspace.web
+    opts = settings.calibrate.web
     host = args.host or opts.host
     port = opts.port if args.port is None else args.port
     node = Node("calibrate-web", settings, announce=False)

@@ -14,7 +14,8 @@ from numpy.typing import NDArray
 from schemas.base import WORKPLANE_FRAME, Point3, camera_frame
 from schemas.pose import COCO17, Keypoint2D
 from schemas.sim import GesturePhase, SimTruth
-from services.camera.sim.config import Hand, SimConfig
+from settings.base import Hand
+from settings.sim import SimConfig
 from services.camera.sim.operator import BystanderModel, OperatorModel, PersonPose
 from services.camera.sim.render import CellRenderer, RenderOutput
 from services.camera.sim.scene import (

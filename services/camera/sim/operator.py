@@ -16,14 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from schemas.sim import GesturePhase
-from services.camera.sim.config import (
-    BystanderConfig,
-    Hand,
-    HandChoice,
-    OperatorConfig,
-    Rgb,
-    SimConfig,
-)
+from settings.sim import BystanderConfig, OperatorConfig, SimConfig
+from settings.base import Hand, HandChoice, Rgb
 from services.camera.sim.scene import aim_point_workplane
 
 F64 = NDArray[np.float64]

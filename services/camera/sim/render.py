@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from services.camera.sim.config import SimConfig
+from settings.sim import SimConfig
 from services.camera.sim.operator import PersonPose
 from services.camera.sim.scene import (
     CameraIntrinsics,

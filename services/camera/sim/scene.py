@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from services.camera.sim.config import CameraConfig, SimConfig
+from settings.sim import CameraConfig, SimConfig
 
 F64 = NDArray[np.float64]
 Coeffs = tuple[float, float, float, float, float]

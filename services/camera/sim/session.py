@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.camera.sim.config import SimConfig
+from settings.sim import SimConfig
 from services.camera.sim.operator import OperatorModel
 
 

@@ -7,7 +7,7 @@ import time
 from schemas.camera import CameraInfo, DistortionModel
 from schemas.sim import SimTruth
 from services.camera.sim.cell import SimFrame, SimulatedCell
-from services.camera.sim.config import SimConfig
+from settings.sim import SimConfig
 from services.camera.sources.base import Capture
 
 

@@ -11,6 +11,8 @@ from numpy.typing import NDArray
 
 from schemas.pose import Person2D
 from schemas.sim import SimTruth
+from settings import Settings
+from settings.base import Section
 
 
 class BackendError(Exception):
@@ -21,9 +23,16 @@ class PoseBackend(ABC):
     """One pose estimator. `infer` is blocking and may run on a worker thread."""
 
     name: ClassVar[str]
+    #: Its own `[pose.<name>]` table, declared beside the backend (None: it has none).
+    settings_class: ClassVar[type[Section] | None] = None
     layout: ClassVar[str] = "coco17"
     #: The simulated backend reads the truth of the frame instead of the pixels.
     needs_truth: ClassVar[bool] = False
+
+    @classmethod
+    def from_settings(cls, settings: Settings) -> PoseBackend:
+        """Build from the whole cell (the simulated backend also needs the sim's seed)."""
+        return cls(settings.pose)  # type: ignore[call-arg]
 
     @abstractmethod
     def infer(self, image: NDArray[np.uint8], truth: SimTruth | None = None) -> list[Person2D]:

@@ -22,8 +22,11 @@ from services.pose.backends.onnx_session import (
     open_model,
 )
 from services.pose.boxes import image_bbox
+from pydantic import Field, field_validator
+
 from services.pose.letterbox import Letterbox, input_size_for
-from services.runtime.settings import PoseSettings
+from settings.base import Section, multiple_of_32
+from settings.pose import PoseSettings
 
 BUNDLED_MODEL = Path(__file__).resolve().parents[1] / "models" / "movenet_multipose_lightning.onnx"
 WHAT = "MoveNet MultiPose"
@@ -59,12 +62,22 @@ def decode_rows(
     return [p for _, p in people]
 
 
+class MoveNetSettings(Section):
+    """`[pose.movenet]`: the input must be a multiple of 32 on both sides."""
+
+    input_long_side: int = Field(default=256, ge=128, le=1024, description="pixels, x32")
+
+    _x32 = field_validator("input_long_side")(multiple_of_32)
+
+
 class MoveNetBackend(PoseBackend):
     name = "movenet"
+    settings_class = MoveNetSettings
 
     def __init__(self, settings: PoseSettings, model_path: str | Path | None = None) -> None:
         """`model_path` overrides `settings.model` (rtmpose uses the bundled file as detector)."""
         self._s = settings
+        self._own = settings.plugin_settings(type(self), MoveNetSettings)
         path = model_path or settings.model or BUNDLED_MODEL
         self.model: OnnxModel = open_model(
             path, WHAT, [INPUT], [OUTPUT], settings.onnx, settings.threads
@@ -72,12 +85,12 @@ class MoveNetBackend(PoseBackend):
         self._input = self.model.input_names[0]
         # Warm-up at the 4:3 size: the first run is slow, and a graph that accepts the signature
         # but not a 32-multiple input fails here, at start, not on the first frame.
-        h, w = input_size_for(640, 480, settings.movenet.input_long_side)
+        h, w = input_size_for(640, 480, self._own.input_long_side)
         out = self.model.run({self._input: np.zeros((1, h, w, 3), np.uint8)})[0]
         check_output_shape(self.model, out, OUTPUT)
 
     def letterbox(self, width: int, height: int) -> Letterbox:
-        in_h, in_w = input_size_for(width, height, self._s.movenet.input_long_side)
+        in_h, in_w = input_size_for(width, height, self._own.input_long_side)
         return Letterbox.fit(width, height, in_w, in_h)
 
     def infer(self, image: NDArray[np.uint8], truth: SimTruth | None = None) -> list[Person2D]:
@@ -94,5 +107,5 @@ class MoveNetBackend(PoseBackend):
     def describe(self) -> str:
         return (
             f"{self.name}: {self.model.describe()}, input long side "
-            f"{self._s.movenet.input_long_side}"
+            f"{self._own.input_long_side}"
         )

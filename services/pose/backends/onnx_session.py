@@ -11,14 +11,13 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import onnxruntime as ort
 from numpy.typing import NDArray
 
 from services.pose.backends.base import BackendError
-from services.runtime.settings import OnnxRuntimeSettings
+from settings.pose import OnnxRuntimeSettings
 
 log = logging.getLogger(__name__)
 
@@ -33,12 +32,23 @@ PROVIDER_ALIASES: dict[str, str] = {
 }
 CPU = "CPUExecutionProvider"
 
+if TYPE_CHECKING:
+    import onnxruntime as ort
+
+#: onnxruntime's GraphOptimizationLevel member per setting.
 _OPT_LEVELS = {
-    "disable": ort.GraphOptimizationLevel.ORT_DISABLE_ALL,
-    "basic": ort.GraphOptimizationLevel.ORT_ENABLE_BASIC,
-    "extended": ort.GraphOptimizationLevel.ORT_ENABLE_EXTENDED,
-    "all": ort.GraphOptimizationLevel.ORT_ENABLE_ALL,
+    "disable": "ORT_DISABLE_ALL",
+    "basic": "ORT_ENABLE_BASIC",
+    "extended": "ORT_ENABLE_EXTENDED",
+    "all": "ORT_ENABLE_ALL",
 }
+
+
+def _ort() -> Any:
+    """onnxruntime, imported when a model is first opened: registering a backend is free."""
+    import onnxruntime
+
+    return onnxruntime
 
 _DTYPES: dict[str, type[np.generic]] = {
     "tensor(uint8)": np.uint8,
@@ -83,7 +93,7 @@ def default_threads() -> int:
 
 def resolve_providers(wanted: Sequence[str], available: Sequence[str] | None = None) -> list[str]:
     """The wanted providers that this onnxruntime build has, in order, CPU always last."""
-    have = list(ort.get_available_providers() if available is None else available)
+    have = list(_ort().get_available_providers() if available is None else available)
     out: list[str] = []
     for item in wanted:
         name = PROVIDER_ALIASES.get(item.lower(), item)
@@ -160,10 +170,11 @@ def open_model(
     if not p.is_file() or p.stat().st_size == 0:
         raise BackendError(f"{what} model file {p} is empty or not a file (expected {expected})")
     n_threads = threads or default_threads()
+    ort = _ort()
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = n_threads
     opts.inter_op_num_threads = onnx.inter_op_threads
-    opts.graph_optimization_level = _OPT_LEVELS[onnx.optimization]
+    opts.graph_optimization_level = getattr(ort.GraphOptimizationLevel, _OPT_LEVELS[onnx.optimization])
     # Spinning threads answer faster but burn CPU between ops; off helps a crowded host.
     opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if onnx.spin else "0")
     opts.log_severity_level = 3  # onnxruntime's own warnings go to stderr unformatted

@@ -21,8 +21,13 @@ from services.pose.backends.onnx_session import (
     open_model,
 )
 from services.pose.backends.yolo_pose import YoloPoseBackend
+from typing import Literal
+
+from pydantic import Field
+
 from services.pose.topdown import Crop, decode_simcc, normalise
-from services.runtime.settings import PoseSettings
+from settings.base import Section
+from settings.pose import PoseSettings
 
 WHAT = "RTMPose"
 DEFAULT_INPUT = (256, 192)  # h, w of the COCO body models (t/s/m/l at 256x192)
@@ -51,12 +56,24 @@ def keypoints_from_simcc(
     return out
 
 
+class RtmPoseSettings(Section):
+    """`[pose.rtmpose]`: a user-supplied RTMPose (SimCC) model, run top-down on another
+    backend's person boxes."""
+
+    detector: Literal["movenet", "yolo-pose"] = "movenet"
+    detector_model: str | None = Field(default=None, description="ONNX for yolo-pose detection")
+    box_padding: float = Field(default=1.25, ge=1.0, le=2.0)
+    split_ratio: float = Field(default=2.0, gt=0, description="SimCC bins per input pixel")
+    max_people: int = Field(default=6, ge=1)
+
+
 class RtmPoseBackend(PoseBackend):
     name = "rtmpose"
+    settings_class = RtmPoseSettings
 
     def __init__(self, settings: PoseSettings) -> None:
         self._s = settings
-        r = settings.rtmpose
+        self._own = r = settings.plugin_settings(type(self), RtmPoseSettings)
         if not settings.model:
             raise BackendError(
                 "pose backend rtmpose needs a model file: set pose.model to an RTMPose ONNX "
@@ -89,7 +106,7 @@ class RtmPoseBackend(PoseBackend):
 
     def _check_bins(self) -> None:
         """SimCC lengths must be input size x split ratio, else positions decode wrongly."""
-        ratio = self._s.rtmpose.split_ratio
+        ratio = self._own.split_ratio
         want = {self._x: round(self.in_w * ratio), self._y: round(self.in_h * ratio)}
         warm = np.zeros((1, 3, self.in_h, self.in_w), np.float32)
         outs = self.model.run({self.model.input_names[0]: warm})
@@ -101,7 +118,7 @@ class RtmPoseBackend(PoseBackend):
 
     def infer(self, image: NDArray[np.uint8], truth: SimTruth | None = None) -> list[Person2D]:
         height, width = image.shape[:2]
-        r = self._s.rtmpose
+        r = self._own
         found = self.detector.infer(image)[: r.max_people]
         if not found:
             return []

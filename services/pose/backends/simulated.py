@@ -13,17 +13,37 @@ from numpy.typing import NDArray
 
 from schemas.pose import BBox, Keypoint2D, Person2D
 from schemas.sim import SimTruth
+from pydantic import Field
+
 from services.pose.backends.base import PoseBackend
-from services.runtime.settings import SimulatedPoseSettings
+from settings import Settings
+from settings.base import Section
+
+
+class SimulatedPoseSettings(Section):
+    """`[pose.simulated]`: realistic detector output from the simulation's true keypoints."""
+
+    pixel_noise: float = Field(default=2.0, ge=0, description="sigma, pixels")
+    outlier_rate: float = Field(default=0.01, ge=0, le=1)
+    outlier_pixels: float = Field(default=25.0, ge=0)
+    drop_rate: float = Field(default=0.02, ge=0, le=1)
+    edge_margin_px: float = Field(default=40.0, ge=0, description="scores fall off near the edge")
+    latency_ms: float = Field(default=0.0, ge=0, description="extra simulated inference time")
 
 
 class SimulatedBackend(PoseBackend):
     name = "simulated"
+    settings_class = SimulatedPoseSettings
     needs_truth = True
 
     def __init__(self, settings: SimulatedPoseSettings, seed: int = 0) -> None:
         self._s = settings
         self._seed = seed
+
+    @classmethod
+    def from_settings(cls, settings: Settings) -> SimulatedBackend:
+        own = settings.pose.plugin_settings(cls, SimulatedPoseSettings)
+        return cls(own, seed=settings.sim.seed)
 
     def infer(self, image: NDArray[np.uint8], truth: SimTruth | None = None) -> list[Person2D]:
         if truth is None:

@@ -22,8 +22,11 @@ from services.pose.backends.onnx_session import (
     open_model,
 )
 from services.pose.boxes import cxcywh_to_xyxy, image_bbox, nms
+from pydantic import Field, field_validator
+
 from services.pose.letterbox import Letterbox
-from services.runtime.settings import PoseSettings
+from settings.base import Section, multiple_of_32
+from settings.pose import PoseSettings
 
 WHAT = "YOLO-pose"
 FLOATS = ("tensor(float)", "tensor(float16)")
@@ -76,11 +79,24 @@ def preprocess(
     return np.ascontiguousarray(padded.transpose(2, 0, 1)[None], dtype=dtype) / np.array(255, dtype)
 
 
+class YoloPoseSettings(Section):
+    """`[pose.yolo_pose]`: a user-supplied Ultralytics YOLOv8/YOLO11 pose export (AGPL weights:
+    never bundled)."""
+
+    input_size: int = Field(default=640, ge=64, le=2048, description="square input, x32")
+    nms_iou: float = Field(default=0.45, gt=0, le=1)
+    max_people: int = Field(default=20, ge=1)
+
+    _x32 = field_validator("input_size")(multiple_of_32)
+
+
 class YoloPoseBackend(PoseBackend):
     name = "yolo-pose"
+    settings_class = YoloPoseSettings
 
     def __init__(self, settings: PoseSettings, model_path: str | Path | None = None) -> None:
         self._s = settings
+        self._own = settings.plugin_settings(type(self), YoloPoseSettings)
         path = model_path or settings.model
         if not path:
             raise BackendError(
@@ -92,7 +108,7 @@ class YoloPoseBackend(PoseBackend):
             path, WHAT, [INPUT], [OUTPUT], settings.onnx, settings.threads
         )
         arg = self.model.inputs[0]
-        size = settings.yolo_pose.input_size
+        size = self._own.input_size
         self.in_h = self.model.static_dim(arg, 2) or size
         self.in_w = self.model.static_dim(arg, 3) or size
         self._input = self.model.input_names[0]
@@ -104,7 +120,7 @@ class YoloPoseBackend(PoseBackend):
         height, width = image.shape[:2]
         box = Letterbox.fit(width, height, self.in_w, self.in_h)
         out = self.model.run({self._input: preprocess(image, box, self._dtype)})[0]
-        y = self._s.yolo_pose
+        y = self._own
         return decode_output(
             out, box, self._s.min_person_score, self._s.min_keypoint_score, y.nms_iou, y.max_people
         )

@@ -1,4 +1,4 @@
-"""Settings of the simulated work cell; ``SimConfig()`` is the default scenario.
+"""`[sim]`: the simulated work cell; ``SimConfig()`` is the default scenario.
 
 Every length is in metres, every angle in degrees (config only), every time in seconds. Positions
 are in the world frame, which *is* the workplane frame: origin at the centre of ArUco marker 100,
@@ -8,50 +8,18 @@ board toward the operator, who stands beyond the far (y = board height) edge fac
 
 from __future__ import annotations
 
-import math
-from functools import cache
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-Vec2 = tuple[float, float]
-Vec3 = tuple[float, float, float]
+from settings.base import Hand, HandChoice, Rgb, Section, Vec2, Vec3
+from settings.board import BoardConfig
+
 Coeffs5 = tuple[float, float, float, float, float]
-Rgb = tuple[int, int, int]
-
-Hand = Literal["left", "right"]
-HandChoice = Literal["dominant", "non_dominant", "left", "right"]
 DistortionName = Literal["none", "brown_conrady", "modified_brown_conrady"]
 
 
-#: Printed size of the target markers. At 6 cm a far one is ~13 px across (2 px a bit) and the
-#: simulated 640x480 camera never decodes some ids from some poses; 6.5 cm was the smallest
-#: found everywhere from six poses; 7 cm leaves a margin for a real camera's blur and still
-#: sits between the targets.
-TARGET_MARKER_SIZE_M = 0.07
-
-
-@cache
-def dictionary_shape(name: str) -> tuple[int, int]:
-    """(markers in an OpenCV ArUco dictionary, cells across one with its black border);
-    cv2 is loaded only when asked."""
-    import cv2
-
-    try:
-        code = getattr(cv2.aruco, name)
-    except AttributeError as exc:
-        raise ValueError(f"unknown ArUco dictionary {name!r}") from exc
-    d = cv2.aruco.getPredefinedDictionary(code)
-    return int(d.bytesList.shape[0]), int(d.markerSize) + 2
-
-
-class _Model(BaseModel):
-    """Strict: a typo in a scenario file is an error, not a silently ignored key."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class CameraConfig(_Model):
+class CameraConfig(Section):
     """Extrinsics in the world frame and D415-like colour intrinsics (fx, fy for 640x480)."""
 
     position: Vec3 = (0.40, -0.50, 1.55)
@@ -74,124 +42,7 @@ class CameraConfig(_Model):
         return self
 
 
-def _default_targets() -> dict[str, Vec2]:
-    # Three rows spread over the 80x60 cm area, clear of the corner markers (workplane metres).
-    return {
-        "T1": (0.12, 0.12),
-        "T2": (0.32, 0.12),
-        "T3": (0.50, 0.12),
-        "T4": (0.68, 0.12),
-        "T5": (0.22, 0.30),
-        "T6": (0.40, 0.30),
-        "T7": (0.58, 0.30),
-        "T8": (0.12, 0.45),
-        "T9": (0.40, 0.45),
-        "T10": (0.68, 0.45),
-    }
-
-
-def _default_target_marker_ids() -> dict[str, int]:
-    return {f"T{i}": i for i in range(1, 11)}
-
-
-class BoardConfig(_Model):
-    """The printed 80x60 cm target board: corner markers 100-103 and the numbered targets.
-
-    Each target in ``target_marker_ids`` carries an ArUco marker (same dictionary) centred on
-    it, so a live cell can measure where its targets really are; the ring around the marker
-    and the number beside it show people what to point at.
-    """
-
-    width_m: float = Field(default=0.80, gt=0, description="marker 100 -> 103 centre distance")
-    height_m: float = Field(default=0.60, gt=0, description="marker 100 -> 101 centre distance")
-    marker_size_m: float = Field(default=0.08, gt=0)
-    marker_ids: tuple[int, int, int, int] = (100, 101, 102, 103)
-    dictionary: str = "DICT_ARUCO_ORIGINAL"
-    margin_m: float = Field(default=0.07, ge=0, description="paper beyond the marker centres")
-    targets: dict[str, Vec2] = Field(default_factory=_default_targets)
-    target_radius_m: float = Field(
-        default=0.022, gt=0, description="ring radius; at least enough to enclose the marker"
-    )
-    target_marker_ids: dict[str, int] = Field(
-        default_factory=_default_target_marker_ids,
-        description="ArUco id printed at a target's centre; a target left out has no marker",
-    )
-    target_marker_size_m: float = Field(default=TARGET_MARKER_SIZE_M, gt=0)
-
-    def quiet_size_m(self, size_m: float) -> float:
-        """A marker's printed square with its white quiet zone, one cell on each side."""
-        cells = dictionary_shape(self.dictionary)[1]
-        return size_m * (cells + 2) / cells
-
-    def ring_radius_m(self, name: str) -> float:
-        """The target's ring: ``target_radius_m``, widened to clear its marker's quiet zone."""
-        if name not in self.target_marker_ids:
-            return self.target_radius_m
-        clear = self.quiet_size_m(self.target_marker_size_m) / math.sqrt(2.0) + 0.003
-        return max(self.target_radius_m, clear)
-
-    def target_markers(self) -> dict[str, tuple[int, Vec2]]:
-        """Target name -> (its marker id, its centre in the workplane), board order."""
-        return {
-            name: (self.target_marker_ids[name], xy)
-            for name, xy in self.targets.items()
-            if name in self.target_marker_ids
-        }
-
-    @model_validator(mode="after")
-    def _markers_fit(self) -> BoardConfig:
-        unknown = sorted(set(self.target_marker_ids) - set(self.targets))
-        if unknown:
-            raise ValueError(
-                f"target_marker_ids names targets {unknown} that are not in targets "
-                f"{sorted(self.targets)}"
-            )
-        ids = list(self.target_marker_ids.values())
-        every = [*self.marker_ids, *ids]
-        if len(set(self.marker_ids)) != len(self.marker_ids):
-            raise ValueError(f"marker_ids must differ from each other, got {self.marker_ids}")
-        dupes = sorted({i for i in ids if ids.count(i) > 1})
-        if dupes:
-            raise ValueError(f"target_marker_ids must be unique, {dupes} used more than once")
-        clash = sorted(set(ids) & set(self.marker_ids))
-        if clash:
-            raise ValueError(
-                f"target_marker_ids {clash} are corner marker ids {list(self.marker_ids)}: "
-                "the calibration would mistake a target for a corner"
-            )
-        count = dictionary_shape(self.dictionary)[0]
-        bad = [i for i in every if not 0 <= i < count]
-        if bad:
-            raise ValueError(f"marker ids {bad} are not in {self.dictionary} (0..{count - 1})")
-        w, h = self.width_m, self.height_m
-        corners = [(0.0, 0.0), (0.0, h), (w, h), (w, 0.0)]
-        squares = [
-            (f"corner marker {mid}", xy, self.quiet_size_m(self.marker_size_m))
-            for mid, xy in zip(self.marker_ids, corners, strict=True)
-        ]
-        tq = self.quiet_size_m(self.target_marker_size_m)
-        squares += [
-            (f"target {n} (marker {mid})", xy, tq) for n, (mid, xy) in self.target_markers().items()
-        ]
-        m = self.margin_m
-        for k, (name, (x, y), size) in enumerate(squares):
-            r = size / 2
-            if min(x, y) - r < -m or x + r > w + m or y + r > h + m:
-                raise ValueError(
-                    f"{name} with its quiet zone ({size * 100:.1f} cm) is off the paper"
-                )
-            for other, (ox, oy), osize in squares[:k]:
-                reach = (size + osize) / 2
-                if abs(x - ox) < reach and abs(y - oy) < reach:
-                    raise ValueError(
-                        f"{name} overlaps {other}: with their quiet zones the markers need "
-                        f"{reach * 100:.1f} cm between centres along x or y; move the target "
-                        "or make target_marker_size_m smaller"
-                    )
-        return self
-
-
-class TableConfig(_Model):
+class TableConfig(Section):
     """The physical table around the board; its top is the plane z = 0."""
 
     x_range: Vec2 = (-0.45, 1.25)
@@ -202,7 +53,7 @@ class TableConfig(_Model):
     wall_y_m: float = Field(default=2.6, description="back wall behind the operator")
 
 
-class ObjectConfig(_Model):
+class ObjectConfig(Section):
     """A graspable object lying on the table (footprint centre at ``position``, z = 0)."""
 
     id: str = Field(min_length=1)
@@ -254,7 +105,7 @@ def _default_objects() -> list[ObjectConfig]:
     ]
 
 
-class OperatorConfig(_Model):
+class OperatorConfig(Section):
     """The pointing person: body, stance, aiming behaviour and gesture timing.
 
     Segment lengths left at ``None`` follow from ``height_m`` (Drillis & Contini anthropometry).
@@ -315,7 +166,7 @@ class OperatorConfig(_Model):
         return self.dominant_eye if self.dominant_eye is not None else self.handedness
 
 
-class NoiseConfig(_Model):
+class NoiseConfig(Section):
     """RealSense-like sensor noise; banks are pre-generated so a frame costs no random draws."""
 
     depth_sigma_a_m: float = Field(default=0.0005, ge=0.0)
@@ -327,7 +178,7 @@ class NoiseConfig(_Model):
     bank_size: int = Field(default=12, ge=1, le=64)
 
 
-class ScriptStep(_Model):
+class ScriptStep(Section):
     """One gesture: point at a target (board target name or object id) with a hand.
 
     ``say`` makes it a step of the scripted session: the operator speaks while pointing and the
@@ -352,14 +203,14 @@ def _default_script() -> list[ScriptStep]:
     ]
 
 
-class ScriptConfig(_Model):
+class ScriptConfig(Section):
     """What the operator does, in order; ``loop`` repeats it forever."""
 
     steps: list[ScriptStep] = Field(default_factory=_default_script)
     loop: bool = True
 
 
-class BystanderConfig(_Model):
+class BystanderConfig(Section):
     """A second person walking back and forth behind the operator (for tracking tests)."""
 
     enabled: bool = False
@@ -371,7 +222,7 @@ class BystanderConfig(_Model):
     trousers_color: Rgb = (70, 60, 45)
 
 
-class DetectionsConfig(_Model):
+class DetectionsConfig(Section):
     """The simulated object detector: every object, with a little position noise, at a rate."""
 
     enabled: bool = True
@@ -380,7 +231,7 @@ class DetectionsConfig(_Model):
     score: float = Field(default=0.95, ge=0.0, le=1.0)
 
 
-class SimConfig(_Model):
+class SimConfig(Section):
     """The whole simulated cell. Image size and frame rate belong to the camera service."""
 
     seed: int = Field(default=0, ge=0, description="all randomness derives from it")

@@ -4,14 +4,12 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
+
+from settings.base import Section
 
 TaskName = Literal["pick", "place", "give"]
 Criterion = Literal["speed", "fusion"]
-
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
 
 
 def _strategies() -> dict[TaskName, list[str]]:
@@ -34,7 +32,7 @@ def _commands() -> dict[TaskName, list[str]]:
     }
 
 
-class OrchestratorSettings(_Section):
+class OrchestratorSettings(Section):
     """How tasks are decided. Times in seconds, distances in metres (workplane)."""
 
     criterion: dict[TaskName, Criterion] = Field(default_factory=_criteria)

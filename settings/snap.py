@@ -6,18 +6,14 @@ detections stale after 1 s, same-id detections within 3 cm merged.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
-Vec2 = tuple[float, float]
+from settings.base import BOTH_HANDS, Hand, PointerMode, Section, Vec2
+from settings.plugins import PluginSection
 
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
-
-
-class AreaConfig(_Section):
+class AreaConfig(Section):
     """A place on the table, workplane frame: a rectangle (centre + size) or a polygon."""
 
     id: str = Field(min_length=1)
@@ -53,7 +49,7 @@ class AreaConfig(_Section):
         return self.name or self.id.replace("_", " ")
 
 
-class StaticObject(_Section):
+class StaticObject(Section):
     """An object the cell file declares (no detector): position in the workplane frame."""
 
     id: str = Field(min_length=1)
@@ -62,7 +58,7 @@ class StaticObject(_Section):
     position: Vec2
 
 
-class VocabularyEntry(_Section):
+class VocabularyEntry(Section):
     """Words that name something: object ids or groups (kind object) or an area (location).
 
     Matching ignores case, punctuation and plural endings; the longest phrase wins.
@@ -78,11 +74,8 @@ class VocabularyEntry(_Section):
         return self.name or self.words[0]
 
 
-Hand = Literal["left", "right"]
-
-
 def _both_hands() -> list[Hand]:
-    return ["left", "right"]
+    return list(BOTH_HANDS)
 
 
 def _default_areas() -> list[AreaConfig]:
@@ -113,8 +106,11 @@ def _default_vocabulary() -> list[VocabularyEntry]:
     ]
 
 
-class SnapSettings(_Section):
-    """What `deixis run snap` hosts and how its strategies decide."""
+class SnapSettings(PluginSection):
+    """What `deixis run snap` hosts and how its strategies decide; a strategy with settings of
+    its own declares them beside its code and reads `[snap.<strategy>]` (see `settings.plugins`)."""
+
+    section_name: ClassVar[str] = "snap"
 
     strategies: list[str] = Field(
         default_factory=lambda: [
@@ -125,7 +121,7 @@ class SnapSettings(_Section):
         ]
     )
     hands: list[Hand] = Field(default_factory=_both_hands)
-    pointer_mode: Literal["deixis", "reference"] | None = Field(
+    pointer_mode: PointerMode | None = Field(
         default=None,
         description="follow one of pointer.modes (pointer/{cam}/{hand}/{mode}); None: the plain key",
     )

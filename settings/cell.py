@@ -1,0 +1,41 @@
+"""The whole cell file: one section per service and concern, each from its own module."""
+
+from __future__ import annotations
+
+from pydantic import Field, field_validator
+
+from schemas.keys import chunk
+from settings.base import Section
+from settings.calibrate import CalibrateSettings
+from settings.camera import CameraSettings
+from settings.log import LogSettings
+from settings.orchestrator import OrchestratorSettings
+from settings.pointer import PointerSettings
+from settings.pose import PoseSettings
+from settings.sim import SimConfig
+from settings.snap import SnapSettings
+from settings.workspace import WorkspaceSettings
+from settings.zenoh import ZenohSettings
+
+
+class Settings(Section):
+    """Everything a cell file can say."""
+
+    cell: str = "demo"
+    services: list[str] = Field(default_factory=lambda: ["camera", "pose", "pointer"])
+    zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
+    log: LogSettings = Field(default_factory=LogSettings)
+    camera: CameraSettings = Field(default_factory=CameraSettings)
+    pose: PoseSettings = Field(default_factory=PoseSettings)
+    pointer: PointerSettings = Field(default_factory=PointerSettings)
+    workspace: WorkspaceSettings = Field(default_factory=WorkspaceSettings)
+    calibrate: CalibrateSettings = Field(default_factory=CalibrateSettings)
+    sim: SimConfig = Field(default_factory=SimConfig)
+    snap: SnapSettings = Field(default_factory=SnapSettings)
+    orchestrator: OrchestratorSettings = Field(default_factory=OrchestratorSettings)
+    status_interval_s: float = Field(default=1.0, gt=0)
+
+    @field_validator("cell")
+    @classmethod
+    def _cell_is_chunk(cls, value: str) -> str:
+        return chunk(value, "cell name")

@@ -1,0 +1,79 @@
+"""`[pointer]`: the pointing algorithms, depth sampling, smoothing and the projection stream."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field, field_validator
+
+from settings.base import BOTH_HANDS, Hand, PointerMode, Section
+
+
+class OneEuroSettings(Section):
+    min_cutoff_hz: float = Field(default=1.0, gt=0)
+    beta: float = Field(default=0.5, ge=0)
+    d_cutoff_hz: float = Field(default=1.0, gt=0)
+
+
+def _default_modes() -> list[PointerMode]:
+    return ["deixis"]
+
+
+class ReferencePointerSettings(Section):
+    """The reference mode's own knobs, defaulting to the published tool's values."""
+
+    min_keypoint_score: float = Field(
+        default=0.8, ge=0, le=1, description="the reference ROS 2 node's confidence threshold"
+    )
+    window: int = Field(default=5, ge=1, description="moving-average length")
+    max_misses: int = Field(default=10, ge=0, description="misses before the average resets")
+
+
+class JointDepth(Section):
+    """deixis mode: how far a joint centre lies behind the surface the depth camera sees.
+
+    Anthropometry, not tuning: the glenohumeral centre sits about 4 cm under the front of the
+    shoulder (deltoid and humeral head); the wrist is about 5.5 x 4 cm across, so its centre is
+    about 2.5 cm deep. 0 turns the push back off for that joint.
+    """
+
+    shoulder: float = Field(default=0.04, ge=0, le=0.15)
+    wrist: float = Field(default=0.025, ge=0, le=0.1)
+
+    def as_map(self) -> dict[str, float]:
+        return {"shoulder": self.shoulder, "wrist": self.wrist}
+
+
+class PointerSettings(Section):
+    modes: list[PointerMode] = Field(
+        default_factory=_default_modes,
+        min_length=1,
+        description="algorithms run on every frame; the first is published on the plain hand key",
+    )
+    reference: ReferencePointerSettings = Field(default_factory=ReferencePointerSettings)
+    correction_file: str | None = Field(
+        default=None,
+        description="deixis mode: per-hand table correction from `deixis evaluate accuracy "
+        "--fit-correction FILE`; None: points as measured",
+    )
+    hands: list[Hand] = Field(default_factory=lambda: list(BOTH_HANDS))
+    operator: Literal["nearest", "track"] = "nearest"
+    track_id: int | None = None
+    min_keypoint_score: float = Field(default=0.3, ge=0, le=1)
+    depth_window: int = Field(default=5, ge=1, le=31, description="odd window for median depth")
+    joint_depth_m: JointDepth = Field(default_factory=JointDepth)
+    filter: Literal["moving_average", "one_euro", "none"] = "moving_average"
+    window: int = Field(default=5, ge=1, description="moving-average length, as the reference")
+    max_misses: int = Field(default=10, ge=0, description="misses before a hand's filter resets")
+    one_euro: OneEuroSettings = Field(default_factory=OneEuroSettings)
+    frame_ring: int = Field(default=30, ge=1, description="recent frames kept to pair People2D")
+    projection_fps: float = Field(default=5.0, ge=0, description="0 disables the JPEG stream")
+    projection_quality: int = Field(default=80, ge=10, le=100)
+    max_wrist_below_plane_m: float = Field(default=0.05, ge=0)
+
+    @field_validator("modes")
+    @classmethod
+    def _modes_unique(cls, value: list[PointerMode]) -> list[PointerMode]:
+        if len(set(value)) != len(value):
+            raise ValueError(f"pointer.modes lists a mode twice: {value}")
+        return value

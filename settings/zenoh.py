@@ -1,0 +1,33 @@
+"""`[zenoh]`: how a process joins the Zenoh network."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import Field
+
+from settings.base import Section
+
+#: Default hub endpoint: `deixis up` listens here, every other session connects here.
+DEFAULT_HUB = "tcp/127.0.0.1:7447"
+
+
+class ZenohSettings(Section):
+    """How a service joins the Zenoh network.
+
+    By default every session is a peer that connects to the local hub endpoint and listens on an
+    ephemeral loopback port so peers can talk directly once the hub has introduced them.
+    Multicast scouting is off by default: it sends datagrams beyond loopback.
+    """
+
+    mode: Literal["peer", "client", "router"] = "peer"
+    connect: list[str] = Field(default_factory=lambda: [DEFAULT_HUB])
+    listen: list[str] = Field(default_factory=lambda: ["tcp/127.0.0.1:0"])
+    hub: str = Field(default=DEFAULT_HUB, description="endpoint `deixis up` listens on")
+    multicast_scouting: bool = False
+    config_file: str | None = Field(default=None, description="a Zenoh JSON5 config; ZENOH_CONFIG")
+    shared_memory: bool = True
+    retry_initial_s: float = Field(
+        default=0.5, gt=0, description="first wait after the router could not be reached"
+    )
+    retry_max_s: float = Field(default=8.0, gt=0, description="longest wait between attempts")
