@@ -13,7 +13,6 @@ ROOT = "deixis"
 _CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
 
-
 class KeyError_(ValueError):
     """An id that cannot be a key chunk."""
 

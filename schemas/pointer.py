@@ -7,7 +7,6 @@ from pydantic import Field, model_validator
 from schemas.base import Finite, Hand, Message, Point3
 
 
-
 class PointedPoint(Message):
     """The pointed point on the table plane, in the camera frame and (when known) the workplane."""
 

@@ -148,5 +148,3 @@ class BoardConfig(Section):
                         "or make target_marker_size_m smaller"
                     )
         return self
-
-

@@ -13,6 +13,7 @@ from pydantic import Field, model_validator
 from settings.base import BOTH_HANDS, Hand, PointerMode, Section, Vec2
 from settings.plugins import PluginSection
 
+
 class AreaConfig(Section):
     """A place on the table, workplane frame: a rectangle (centre + size) or a polygon."""
 

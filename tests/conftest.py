@@ -58,7 +58,7 @@ def net() -> Net:
 
 
 def deixis_cmd(*args: str) -> list[str]:
-    return [sys.executable, "-m", "services.cli.main", *args]
+    return [sys.executable, "-m", "cli.main", *args]
 
 
 def start_deixis(

@@ -18,9 +18,9 @@ from numpy.typing import NDArray
 from services.calibrate.averaging import MarkerEstimate, combine
 from services.calibrate.checks import CORNER_NAMES, BoardReport, check_board, check_marker_size
 from services.calibrate.markers import MarkerDetector, MarkerObservation, observe
+from services.geometry import Intrinsics
+from services.workspace.model import WorkspaceModel
 from settings.board import BoardConfig
-from services.pointer.geometry import Intrinsics
-from services.pointer.workspace import WorkspaceModel
 
 
 class CalibrationError(RuntimeError):

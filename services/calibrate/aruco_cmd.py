@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from cli.jsonview import dumps
 from schemas import keys
 from schemas.camera import Frame
 from services.calibrate.aruco import (
@@ -28,10 +29,9 @@ from services.calibrate.frames import marker_frames
 from services.calibrate.publish import publish_workspace, workspace_path
 from services.calibrate.reference_csv import write_reference_csv
 from services.calibrate.truth import truth_errors
-from services.cli.jsonview import dumps
 from services.runtime.node import Node
-from settings import Settings
 from services.workspace.file import save_workspace
+from settings import Settings
 
 PROGRESS_INTERVAL_S = 0.5
 

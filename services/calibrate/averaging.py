@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from services.calibrate.markers import MarkerObservation, Method
-from services.pointer.geometry import matrix_to_quat, quat_to_matrix
+from services.geometry import matrix_to_quat, quat_to_matrix
 
 F64 = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

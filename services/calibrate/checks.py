@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from services.pointer.geometry import fit_plane
+from services.geometry import fit_plane
 
 F64 = NDArray[np.float64]
 

@@ -15,8 +15,8 @@ from numpy.typing import NDArray
 
 from schemas import keys
 from schemas.camera import Frame
-from services.pointer.geometry import Intrinsics
-from services.pointer.service import intrinsics_of
+from services.geometry import Intrinsics
+from services.geometry.intrinsics import intrinsics_of
 from services.runtime.bridge import Policy
 from services.runtime.images import ImageError, color_array, depth_array
 from services.runtime.node import Node

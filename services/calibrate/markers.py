@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from services.pointer.geometry import GeometryError, Intrinsics, deproject, fit_plane
+from services.geometry import GeometryError, Intrinsics, deproject, fit_plane
 
 F64 = NDArray[np.float64]
 Method = Literal["depth", "pnp"]

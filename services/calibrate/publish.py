@@ -15,8 +15,8 @@ import numpy as np
 from schemas import keys
 from schemas.codec import DecodeError, decode
 from schemas.workspace import Workspace
-from services.pointer.workspace import WorkspaceModel
 from services.runtime.node import Node
+from services.workspace.model import WorkspaceModel
 from settings import Settings
 
 DEFAULT_FILE = "workspace.json"

@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from services.geometry import WorkplaneFrame
+from services.sim.scene import board_corners_camera, world_to_camera
 from settings.sim import SimConfig
-from services.camera.sim.scene import board_corners_camera, world_to_camera
-from services.pointer.geometry import WorkplaneFrame
 
 F64 = NDArray[np.float64]
 

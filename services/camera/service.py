@@ -8,7 +8,7 @@ import time
 
 from schemas import keys
 from schemas.camera import CameraInfo, Frame
-from services.camera.sim_session import SimSession
+from services.camera.senses_publisher import SimSession
 from services.camera.sources.base import FrameSource, SourceEnded, SourceError
 from services.camera.sources.synthetic import SyntheticSource, truth_message
 from services.runtime.images import depth_image, rgb_image

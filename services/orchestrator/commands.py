@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from services.speech.words import tokens
 from settings.orchestrator import TaskName
-from services.snap.vocabulary import tokens
 
 
 @dataclass(frozen=True, slots=True)

@@ -7,8 +7,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from schemas.action import SelectionFeedback, SelectionGoal, SelectionResult
-from settings.orchestrator import OrchestratorSettings, TaskName
 from services.orchestrator.race import Strategies
+from settings.orchestrator import OrchestratorSettings, TaskName
 
 
 class SelectionFailed(Exception):

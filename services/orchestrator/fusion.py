@@ -8,7 +8,7 @@ import time
 from schemas.action import GoalState, SelectionResult
 from services.orchestrator import phrases
 from services.orchestrator.context import Selection, SelectionFailed, TaskContext
-from services.orchestrator.fuse import AskAgain, Fused, NeedGesture, fuse
+from services.orchestrator.fusion_rule import AskAgain, Fused, NeedGesture, fuse
 from services.orchestrator.race import StrategyGoal, cancel_all, start_all, wait_all, wait_first
 
 

@@ -24,8 +24,8 @@ from services.orchestrator.tasks import Outputs, TaskRunner
 from services.runtime.actions import ActionServer, ServerGoal
 from services.runtime.bridge import Policy
 from services.runtime.node import Node, new_goal_id
+from services.speech.gate import TranscriptGate
 from settings import SettingsError
-from services.snap.transcripts import TranscriptGate
 
 log = logging.getLogger(__name__)
 

@@ -13,13 +13,13 @@ from schemas.base import WORKPLANE_FRAME, Point3
 from schemas.interaction import RobotCommand
 from schemas.workspace import Workspace
 from services.orchestrator import phrases
-from settings.orchestrator import OrchestratorSettings
 from services.orchestrator.context import Selection, SelectionFailed, TaskContext
 from services.orchestrator.fusion import select_fusion
 from services.orchestrator.handover import WristTracker
 from services.orchestrator.race import Strategies
 from services.orchestrator.speed import select_speed
 from services.runtime.actions import GoalAborted, ServerGoal
+from settings.orchestrator import OrchestratorSettings
 
 log = logging.getLogger(__name__)
 

@@ -12,13 +12,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from schemas.pose import Person2D
-from services.pointer.geometry import (
+from services.geometry import (
     Intrinsics,
     RayStatus,
     deproject_keypoints,
     intersect_ray_plane,
 )
-from services.pointer.workspace import WorkspaceModel
+from services.workspace.model import WorkspaceModel
 
 FloatArray = NDArray[np.float64]
 

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from schemas.pose import Person2D
-from services.pointer.geometry import robust_depths
+from services.geometry import robust_depths
 
 
 def shoulder_depth(

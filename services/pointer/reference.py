@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from schemas.pose import Person2D
-from services.pointer.geometry import (
+from services.geometry import (
     GeometryError,
     Intrinsics,
     Plane,

@@ -11,26 +11,27 @@ from numpy.typing import NDArray
 
 from schemas import keys
 from schemas.base import WORKPLANE_FRAME, Point3, camera_frame
-from schemas.camera import CameraInfo, Frame
+from schemas.camera import Frame
 from schemas.pointer import PointedPoint
 from schemas.pose import People2D, Person2D
+from services.geometry import GeometryError, Intrinsics, workplane_to_camera
+from services.geometry.intrinsics import intrinsics_of
+from services.pointer.annotate import draw_projection
 from services.pointer.correction import CorrectionError, PointingCorrection, load_correction
-from services.pointer.geometry import GeometryError, Intrinsics, workplane_to_camera
 from services.pointer.locate import HandHit, locate_hands
 from services.pointer.operator import OperatorSelector
-from services.pointer.projection import draw_projection
 from services.pointer.reference import ReferenceWorkspace, locate_hands_reference
 from services.pointer.smoothing import MovingAverage, OneEuro, Passthrough, PointFilter
-from services.pointer.workspace import WorkspaceModel
 from services.runtime.bridge import Policy
 from services.runtime.images import ImageError, color_array, depth_array, encode_jpeg
 from services.runtime.meters import RateMeter, Window
 from services.runtime.node import Node
 from services.runtime.pairing import SeqRing
-from settings.pointer import PointerSettings
-from settings import Settings, SettingsError
 from services.workspace.live import LiveWorkspace
+from services.workspace.model import WorkspaceModel
 from services.workspace.startup import initial_workspace
+from settings import Settings, SettingsError
+from settings.pointer import PointerSettings
 
 log = logging.getLogger(__name__)
 
@@ -57,19 +58,6 @@ class _FrameDecoded:
         self.frame = frame
         self.depth = depth
         self.intr = intr
-
-
-def intrinsics_of(info: CameraInfo) -> Intrinsics:
-    return Intrinsics(
-        width=info.width,
-        height=info.height,
-        fx=info.fx,
-        fy=info.fy,
-        ppx=info.ppx,
-        ppy=info.ppy,
-        model=info.model.value,  # type: ignore[arg-type]
-        coeffs=info.coeffs,
-    )
 
 
 class Pointer:

@@ -19,12 +19,12 @@ from services.runtime.actions import ActionServer, GoalAborted, ServerGoal
 from services.runtime.actions.server import Handler
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
-from settings import Settings, SettingsError
 from services.snap.base import Evidence, Failed, Selected, Strategy, TargetObject, Waiting
 from services.snap.detections import DetectionStore
 from services.snap.evidence import PointHistory, TranscriptHistory
 from services.snap.registry import STRATEGIES
-from services.snap.transcripts import TranscriptGate
+from services.speech.gate import TranscriptGate
+from settings import Settings, SettingsError
 
 log = logging.getLogger(__name__)
 

@@ -21,8 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from schemas.base import camera_frame
-from services.pointer.geometry import GeometryError
-from services.pointer.workspace import WorkspaceModel
+from services.geometry import GeometryError
+from services.workspace.model import WorkspaceModel
 
 FORMAT = "deixis.workspace/1"
 #: Size limit: a workspace file is a few kB; anything huge is not one.

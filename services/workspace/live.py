@@ -18,11 +18,11 @@ import numpy as np
 
 from schemas import keys
 from schemas.workspace import Workspace
-from services.pointer.geometry import GeometryError
-from services.pointer.workspace import WorkspaceModel
+from services.geometry import GeometryError
 from services.runtime.bridge import Policy, Subscription
 from services.runtime.node import Node, QueryIn
 from services.workspace.file import WorkspaceFileError, load_workspace
+from services.workspace.model import WorkspaceModel
 
 log = logging.getLogger(__name__)
 

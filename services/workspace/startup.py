@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import logging
 
-from services.pointer.geometry import GeometryError
-from services.pointer.workspace import WorkspaceModel
+from services.geometry import GeometryError
 from services.runtime.lifecycle import ServiceFatal
-from settings import Settings
 from services.workspace.file import WorkspaceFileError, load_workspace
+from services.workspace.model import WorkspaceModel
+from settings import Settings
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +36,7 @@ def initial_workspace(settings: Settings) -> WorkspaceModel:
         except GeometryError as exc:
             raise ServiceFatal(f"workspace.corners cannot be used: {exc}") from exc
     if settings.camera.source == "synthetic":
-        from services.camera.sim.scene import board_corners_camera
+        from services.sim.scene import board_corners_camera
 
         return WorkspaceModel.from_corners(cam, board_corners_camera(settings.sim), "sim")
     raise ServiceFatal(

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from services.camera.sim import SimConfig
-from services.camera.sim.scene import board_corners_camera, intrinsics_for, project
+from services.sim import SimConfig
+from services.sim.scene import board_corners_camera, intrinsics_for, project
 from tests.conftest import Net, last_json_line, start_deixis, stop_deixis
 
 pytestmark = pytest.mark.integration

@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 import yaml
 
-from services.cli.registry import SERVICES
+from services.registry import SERVICES
 from settings import DEFAULT_CELL_FILE, load_settings
 from tests.conftest import ROOT, run_deixis
 

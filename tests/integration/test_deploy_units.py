@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from services.cli.registry import SERVICES
+from services.registry import SERVICES
 from tests.conftest import ROOT, run_deixis
 
 pytestmark = pytest.mark.integration

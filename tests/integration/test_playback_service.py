@@ -15,7 +15,7 @@ import zenoh
 from schemas import keys
 from schemas.camera import Frame
 from schemas.codec import decode
-from services.camera.sim.cell import SimulatedCell
+from services.sim.cell import SimulatedCell
 from settings.sim import SimConfig
 from tests.conftest import ROOT, Net, deixis_cmd
 

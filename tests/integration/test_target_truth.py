@@ -8,9 +8,9 @@ from collections.abc import Mapping
 import numpy as np
 import pytest
 
-from services.camera.sim.scene import targets_camera, targets_workplane
-from services.evaluate.target_truth import TargetTruth, TargetTruthError, measure_targets
+from lab.evaluate.target_truth import TargetTruth, TargetTruthError, measure_targets
 from services.runtime.node import Node
+from services.sim.scene import targets_camera, targets_workplane
 from settings import Settings
 from tests.conftest import Net, run_deixis, start_deixis, stop_deixis
 

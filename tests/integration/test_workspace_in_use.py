@@ -18,11 +18,11 @@ from schemas.codec import decode, encode
 from schemas.status import ServiceStatus
 from schemas.workspace import Workspace
 from services.calibrate.aruco import ArucoCalibration
-from services.camera.sim import SimConfig, SimulatedCell
-from services.camera.sim.scene import board_corners_camera
-from services.pointer.geometry import Intrinsics
-from services.pointer.workspace import WorkspaceModel
+from services.geometry import Intrinsics
+from services.sim import SimConfig, SimulatedCell
+from services.sim.scene import board_corners_camera
 from services.workspace.file import save_workspace
+from services.workspace.model import WorkspaceModel
 from tests.conftest import ROOT, Net, deixis_cmd, last_json_line, run_deixis, wait_until
 
 pytestmark = pytest.mark.integration

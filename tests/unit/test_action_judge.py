@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from cli.task_judge import TaskJudge
 from schemas.action import (
     GoalFeedback,
     GoalState,
@@ -14,7 +15,6 @@ from schemas.base import Point3
 from schemas.interaction import RobotCommand
 from schemas.sim import SimTruth
 from settings.sim import ScriptConfig, ScriptStep, SimConfig
-from services.cli.task_judge import TaskJudge
 
 
 def truth(stamp: float, index: int) -> SimTruth:

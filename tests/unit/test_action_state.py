@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from schemas.action import GoalState as S
-from settings.sim import ScriptConfig, ScriptStep, SimConfig
-from services.camera.sim.session import DetectionTimeline, SpeechTimeline
 from services.runtime.actions import InvalidTransition, advance, is_terminal
+from services.sim.senses import DetectionTimeline, SpeechTimeline
+from settings.sim import ScriptConfig, ScriptStep, SimConfig
 
 
 def test_allowed_transitions() -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from services.cli.bench_stats import (
+from lab.bench.stats import (
     CounterSnapshot,
     Selection,
     floor_summary,

@@ -9,8 +9,8 @@ import pytest
 
 from services.calibrate.aruco import ArucoCalibration, CalibrationError, CalibrationResult
 from services.calibrate.truth import rotation_angle_deg, truth_errors
-from services.camera.sim import SimConfig, SimulatedCell
-from services.pointer.geometry import Intrinsics
+from services.geometry import Intrinsics
+from services.sim import SimConfig, SimulatedCell
 
 OTHER_POSE = {"seed": 3, "camera": {"position": (0.3, -0.6, 1.6)}}
 #: The pose the issue suggests: marker 100's lower edge falls just off the 640x480 image.

@@ -13,7 +13,7 @@ from services.calibrate.averaging import MarkerEstimate, robust_mean, robust_rot
 from services.calibrate.checks import check_board, check_marker_size
 from services.calibrate.reference_csv import HEADER, reference_csv
 from services.calibrate.truth import rotation_angle_deg
-from services.pointer.geometry import quat_from_axis_angle, quat_to_matrix
+from services.geometry import quat_from_axis_angle, quat_to_matrix
 
 RECT = np.array([[0.0, 0.0, 1.5], [0.0, 0.6, 1.5], [0.8, 0.6, 1.5], [0.8, 0.0, 1.5]])
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.calibrate.web.clicks import evaluate_clicks
-from services.calibrate.web.frames import colourise_depth
-from services.pointer.geometry import Intrinsics, project
+from lab.calibrate_web.clicks import evaluate_clicks
+from lab.calibrate_web.frames import colourise_depth
+from services.geometry import Intrinsics, project
 
 INTR = Intrinsics(width=640, height=480, fx=500.0, fy=500.0, ppx=319.5, ppy=239.5)
 CORNERS = np.array([[-0.4, 0.3, 1.2], [-0.4, -0.3, 1.2], [0.4, -0.3, 1.2], [0.4, 0.3, 1.2]])

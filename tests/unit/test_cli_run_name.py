@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from services.cli.main import main
+from cli.main import main
 
 
 def test_run_refuses_an_instance_name_that_is_not_a_key_chunk(

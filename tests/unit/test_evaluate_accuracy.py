@@ -6,12 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from schemas.base import WORKPLANE_FRAME, Point3
-from schemas.pointer import PointedPoint
-from schemas.sim import SimTruth
-from settings.sim import SimConfig
-from services.camera.sim.operator import OperatorModel
-from services.evaluate.accuracy import (
+from lab.evaluate.accuracy import (
     Gesture,
     ProtocolError,
     Sample,
@@ -26,8 +21,13 @@ from services.evaluate.accuracy import (
     results,
     script_steps,
 )
-from services.evaluate.accuracy_plots import idw
-from services.evaluate.live import PromptedGesture, Stage
+from lab.evaluate.accuracy_plots import idw
+from lab.evaluate.live import PromptedGesture, Stage
+from schemas.base import WORKPLANE_FRAME, Point3
+from schemas.pointer import PointedPoint
+from schemas.sim import SimTruth
+from services.sim.operator import OperatorModel
+from settings.sim import SimConfig
 
 BOARD = [f"T{i}" for i in range(1, 11)]
 MODES = ("deixis", "reference")

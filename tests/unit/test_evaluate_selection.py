@@ -8,21 +8,16 @@ from pathlib import Path
 
 import pytest
 
-from schemas.action import SelectionGoal
-from schemas.sim import SimTruth
-from settings.sim import SimConfig
-from services.camera.sim.operator import OperatorModel
-from services.camera.sim.scene import aim_point_workplane
-from services.evaluate.pick_cmd import bolt_overrides
-from services.evaluate.place_cmd import area_overrides
-from services.evaluate.report import dumps
-from services.evaluate.selection import (
+from lab.evaluate.pick_cmd import bolt_overrides
+from lab.evaluate.place_cmd import area_overrides
+from lab.evaluate.report import dumps
+from lab.evaluate.selection import (
     GestureTracker,
     RoundSpec,
     protocol_timing,
     round_overrides,
 )
-from services.evaluate.selection_scoring import (
+from lab.evaluate.selection_scoring import (
     BOLTS,
     Outcome,
     SquareArea,
@@ -40,11 +35,16 @@ from services.evaluate.selection_scoring import (
     summarise_pick,
     summarise_place,
 )
-from settings import load_settings
+from schemas.action import SelectionGoal
+from schemas.sim import SimTruth
+from services.sim.operator import OperatorModel
+from services.sim.scene import aim_point_workplane
 from services.snap.base import Evidence, PointSample, TargetObject, Waiting
-from settings.snap import SnapSettings
 from services.snap.gesture_pick import GesturePick
 from services.snap.stability import check
+from settings import load_settings
+from settings.sim import SimConfig
+from settings.snap import SnapSettings
 
 W, H = 0.80, 0.60
 MODES = ("deixis", "reference")
@@ -381,7 +381,7 @@ def test_sim_places_must_not_shadow_targets_or_objects() -> None:
 
 
 def test_plots_are_written(tmp_path: Path) -> None:
-    from services.evaluate.selection_plots import (
+    from lab.evaluate.selection_plots import (
         plot_pick_points,
         plot_place_offsets,
         plot_success,

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from services.evaluate.stats import ErrorStats, distances, ratio, summarize
+from lab.evaluate.stats import ErrorStats, distances, ratio, summarize
 
 
 def test_summary_of_known_errors() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.pointer.geometry import DistortionModel, Intrinsics
+from services.geometry import DistortionModel, Intrinsics
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.pointer.geometry import DistortionModel, Intrinsics, deproject, project
+from services.geometry import DistortionModel, Intrinsics, deproject, project
 
 rs = pytest.importorskip("pyrealsense2")
 

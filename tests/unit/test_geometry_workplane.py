@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.pointer.geometry import (
+from services.geometry import (
     GeometryError,
     WorkplaneFrame,
     camera_to_workplane,

@@ -13,7 +13,7 @@ from schemas.export import EXAMPLES_DIR, json_value
 
 
 def test_golden_payloads_are_current() -> None:
-    from services.cli.schema_cmd import stale_examples
+    from cli.schema_cmd import stale_examples
 
     assert stale_examples() == [], "run `deixis schema` and commit schemas/examples"
 

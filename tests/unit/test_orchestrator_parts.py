@@ -12,10 +12,10 @@ from schemas.base import Point3
 from schemas.pointer import PointedPoint
 from schemas.workspace import Plane, WorkplaneFrame, Workspace
 from services.orchestrator.commands import parse_command
-from settings.orchestrator import OrchestratorSettings
-from services.orchestrator.fuse import AskAgain, Fused, NeedGesture, fuse
+from services.orchestrator.fusion_rule import AskAgain, Fused, NeedGesture, fuse
 from services.orchestrator.handover import WristTracker, camera_to_workplane, quat_matrix
 from services.orchestrator.tasks import unusable
+from settings.orchestrator import OrchestratorSettings
 
 WP = "workplane"
 COMMANDS = OrchestratorSettings().commands

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lab.evaluate.accuracy import Gesture, Sample
+from lab.evaluate.correction_analysis import corrected_loo, fit_correction
 from schemas.pose import People2D
-from services.evaluate.accuracy import Gesture, Sample
-from services.evaluate.correction_analysis import corrected_loo, fit_correction
 from services.pointer.correction import (
     CorrectionError,
     HandCorrection,
@@ -20,7 +20,7 @@ from services.pointer.correction import (
     load_correction,
 )
 from services.pointer.service import Pointer
-from services.pointer.workspace import WorkspaceModel
+from services.workspace.model import WorkspaceModel
 from settings import SettingsError, load_settings
 from tests.unit.test_pointer_parts import CORNERS, _depth_with, _person
 from tests.unit.test_pointer_reference import _decoded

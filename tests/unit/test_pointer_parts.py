@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from schemas.pose import BBox, Keypoint2D, Person2D
-from services.pointer.geometry import GeometryError, Intrinsics, project
+from services.geometry import GeometryError, Intrinsics, project
 from services.pointer.locate import locate_hands
 from services.pointer.operator import OperatorSelector
 from services.pointer.smoothing import MovingAverage, OneEuro, Passthrough
-from services.pointer.workspace import WorkspaceModel
+from services.workspace.model import WorkspaceModel
 
 # A table 1.2 m below a camera looking straight down: the plane z = 1.2 in camera frame,
 # corners in the reference order as the camera sees them (lower-left first).

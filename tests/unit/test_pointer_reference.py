@@ -9,7 +9,7 @@ import pytest
 from schemas import keys
 from schemas.camera import CameraInfo, Frame
 from schemas.pose import People2D
-from services.pointer.geometry import GeometryError
+from services.geometry import GeometryError
 from services.pointer.locate import locate_hands
 from services.pointer.reference import (
     ReferenceWorkspace,
@@ -17,8 +17,8 @@ from services.pointer.reference import (
     raw_pixel_point,
 )
 from services.pointer.service import Pointer, _FrameDecoded
-from services.pointer.workspace import WorkspaceModel
 from services.runtime.images import depth_image, rgb_image
+from services.workspace.model import WorkspaceModel
 from settings import SettingsError, load_settings
 from tests.unit.test_pointer_parts import CORNERS, INTR, _depth_with, _person
 

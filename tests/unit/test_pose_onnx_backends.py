@@ -15,8 +15,8 @@ from services.pose.backends import BackendError, PoseBackend, make_backend
 from services.pose.backends.onnx_session import resolve_providers
 from services.pose.backends.rtmpose import RtmPoseBackend
 from services.pose.backends.yolo_pose import YoloPoseBackend
-from settings.pose import PoseSettings
 from settings import load_settings
+from settings.pose import PoseSettings
 from tests.unit.pose_graphs import identity_graph, rtmpose_graph, yolo_pose_graph
 
 

@@ -140,6 +140,6 @@ def test_keys_are_built_from_safe_chunks() -> None:
 
 
 def test_checked_in_json_schema_is_current() -> None:
-    from services.cli.schema_cmd import stale_files
+    from cli.schema_cmd import stale_files
 
     assert stale_files() == [], "run `deixis schema` and commit schemas/json"

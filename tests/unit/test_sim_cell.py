@@ -10,14 +10,14 @@ import pytest
 from numpy.typing import NDArray
 
 from schemas.pose import COCO17
-from services.camera.sim import SimConfig, SimulatedCell
-from settings.sim import BystanderConfig
-from services.camera.sim.scene import (
+from services.sim import SimConfig, SimulatedCell
+from services.sim.scene import (
     marker_centres_workplane,
     marker_corners_workplane,
     project,
     transform,
 )
+from settings.sim import BystanderConfig
 
 UPPER_BODY = ("nose", "left_shoulder", "right_shoulder", "left_wrist", "right_wrist")
 

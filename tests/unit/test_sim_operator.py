@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from services.sim.operator import OperatorModel, min_jerk
+from services.sim.scene import aim_point_workplane, ray_plane_hit
 from settings.sim import OperatorConfig, ScriptConfig, ScriptStep, SimConfig
-from services.camera.sim.operator import OperatorModel, min_jerk
-from services.camera.sim.scene import aim_point_workplane, ray_plane_hit
 
 UP = np.array([0.0, 0.0, 1.0])
 

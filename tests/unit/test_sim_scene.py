@@ -8,8 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from settings.sim import CameraConfig, ScriptConfig, ScriptStep, SimConfig
-from services.camera.sim.scene import (
+from services.sim.scene import (
     board_corners_camera,
     camera_to_world,
     intrinsics_for,
@@ -22,6 +21,7 @@ from services.camera.sim.scene import (
     transform,
     world_to_camera,
 )
+from settings.sim import CameraConfig, ScriptConfig, ScriptStep, SimConfig
 
 
 def test_default_config_is_valid_and_strict() -> None:

@@ -9,10 +9,10 @@ from hypothesis import strategies as st
 
 from services.snap.areas import Area, centroid, contains
 from services.snap.base import Evidence, PointSample, TargetObject
-from settings.snap import AreaConfig
 from services.snap.nearest import ambiguous, rank
 from services.snap.pointing import best_pointing
 from services.snap.stability import check
+from settings.snap import AreaConfig
 
 coord = st.floats(min_value=-2.0, max_value=2.0, allow_nan=False)
 points = st.lists(st.tuples(coord, coord), min_size=1, max_size=40)

@@ -5,12 +5,12 @@ from __future__ import annotations
 from schemas.action import SelectionGoal
 from schemas.interaction import Transcript
 from services.snap.base import Evidence, Failed, PointSample, Selected, TargetObject, Waiting
-from settings.snap import SnapSettings
 from services.snap.gesture_pick import GesturePick
 from services.snap.gesture_place import GesturePlace
 from services.snap.registry import STRATEGIES, strategy_class
 from services.snap.speech_location import SpeechLocation
 from services.snap.speech_object import SpeechObject
+from settings.snap import SnapSettings
 
 NOW = 1000.0
 S = SnapSettings()

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from schemas.interaction import Transcript
+from services.snap.vocabulary import Vocabulary
+from services.speech.gate import TranscriptGate
+from services.speech.words import singular, tokens
 from settings.snap import SnapSettings
-from services.snap.transcripts import TranscriptGate
-from services.snap.vocabulary import Vocabulary, singular, tokens
 
 
 def test_tokens_ignore_case_punctuation_and_plurals() -> None:

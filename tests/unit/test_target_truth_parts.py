@@ -5,10 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.camera.sim import SimConfig, SimulatedCell
-from settings.sim import ObjectConfig
-from services.camera.sim.scene import targets_workplane
-from services.evaluate.target_truth import (
+from lab.evaluate.target_truth import (
     TargetSampler,
     TargetTruth,
     TargetTruthError,
@@ -16,8 +13,11 @@ from services.evaluate.target_truth import (
     stderr_progress,
     target_truth,
 )
-from services.pointer.geometry import Intrinsics
-from services.pointer.workspace import WorkspaceModel
+from services.geometry import Intrinsics
+from services.sim import SimConfig, SimulatedCell
+from services.sim.scene import targets_workplane
+from services.workspace.model import WorkspaceModel
+from settings.sim import ObjectConfig
 
 NAMES = [f"T{i}" for i in range(1, 11)]
 OTHER_POSE = {"seed": 3, "camera": {"position": (0.3, -0.6, 1.6)}}

@@ -10,8 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from services.pointer.geometry import quat_from_axis_angle, quat_to_matrix
-from services.pointer.workspace import WorkspaceModel
+from services.geometry import quat_from_axis_angle, quat_to_matrix
 from services.workspace.file import (
     FORMAT,
     WorkspaceFileError,
@@ -19,6 +18,7 @@ from services.workspace.file import (
     parse_workspace,
     save_workspace,
 )
+from services.workspace.model import WorkspaceModel
 
 # A table 1.2 m below a camera looking straight down, reference corner order.
 CORNERS = np.array([[-0.4, 0.3, 1.2], [-0.4, -0.3, 1.2], [0.4, -0.3, 1.2], [0.4, 0.3, 1.2]])

@@ -9,10 +9,10 @@ from typing import cast
 
 import numpy as np
 
-from services.pointer.workspace import WorkspaceModel
 from services.runtime.node import Node
 from services.workspace.file import save_workspace
 from services.workspace.live import LiveWorkspace
+from services.workspace.model import WorkspaceModel
 
 CORNERS = np.array([[-0.4, 0.3, 1.2], [-0.4, -0.3, 1.2], [0.4, -0.3, 1.2], [0.4, 0.3, 1.2]])
 

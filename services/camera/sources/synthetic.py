@@ -6,9 +6,9 @@ import time
 
 from schemas.camera import CameraInfo, DistortionModel
 from schemas.sim import SimTruth
-from services.camera.sim.cell import SimFrame, SimulatedCell
-from settings.sim import SimConfig
 from services.camera.sources.base import Capture
+from services.sim.cell import SimFrame, SimulatedCell
+from settings.sim import SimConfig
 
 
 class SyntheticSource:

@@ -41,4 +41,11 @@ def make_backend(settings: Settings) -> PoseBackend:
     return backend.from_settings(settings)
 
 
-__all__ = ["BACKENDS", "NAMES", "BackendError", "PoseBackend", "check_pose_settings", "make_backend"]
+__all__ = [
+    "BACKENDS",
+    "NAMES",
+    "BackendError",
+    "PoseBackend",
+    "check_pose_settings",
+    "make_backend",
+]

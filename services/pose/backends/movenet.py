@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field, field_validator
 
 from schemas.pose import COCO17, Keypoint2D, Person2D
 from schemas.sim import SimTruth
@@ -22,8 +23,6 @@ from services.pose.backends.onnx_session import (
     open_model,
 )
 from services.pose.boxes import image_bbox
-from pydantic import Field, field_validator
-
 from services.pose.letterbox import Letterbox, input_size_for
 from settings.base import Section, multiple_of_32
 from settings.pose import PoseSettings
@@ -105,7 +104,4 @@ class MoveNetBackend(PoseBackend):
         return box.in_h, box.in_w
 
     def describe(self) -> str:
-        return (
-            f"{self.name}: {self.model.describe()}, input long side "
-            f"{self._own.input_long_side}"
-        )
+        return f"{self.name}: {self.model.describe()}, input long side {self._own.input_long_side}"

@@ -50,6 +50,7 @@ def _ort() -> Any:
 
     return onnxruntime
 
+
 _DTYPES: dict[str, type[np.generic]] = {
     "tensor(uint8)": np.uint8,
     "tensor(float)": np.float32,
@@ -174,7 +175,9 @@ def open_model(
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = n_threads
     opts.inter_op_num_threads = onnx.inter_op_threads
-    opts.graph_optimization_level = getattr(ort.GraphOptimizationLevel, _OPT_LEVELS[onnx.optimization])
+    opts.graph_optimization_level = getattr(
+        ort.GraphOptimizationLevel, _OPT_LEVELS[onnx.optimization]
+    )
     # Spinning threads answer faster but burn CPU between ops; off helps a crowded host.
     opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if onnx.spin else "0")
     opts.log_severity_level = 3  # onnxruntime's own warnings go to stderr unformatted

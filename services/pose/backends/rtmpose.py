@@ -7,8 +7,11 @@ box come from the detector; the keypoints from RTMPose.
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
 
 from schemas.pose import COCO17, Keypoint2D, Person2D
 from schemas.sim import SimTruth
@@ -21,10 +24,6 @@ from services.pose.backends.onnx_session import (
     open_model,
 )
 from services.pose.backends.yolo_pose import YoloPoseBackend
-from typing import Literal
-
-from pydantic import Field
-
 from services.pose.topdown import Crop, decode_simcc, normalise
 from settings.base import Section
 from settings.pose import PoseSettings

@@ -10,11 +10,10 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
 
 from schemas.pose import BBox, Keypoint2D, Person2D
 from schemas.sim import SimTruth
-from pydantic import Field
-
 from services.pose.backends.base import PoseBackend
 from settings import Settings
 from settings.base import Section

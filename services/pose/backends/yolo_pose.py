@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field, field_validator
 
 from schemas.pose import COCO17, Keypoint2D, Person2D
 from schemas.sim import SimTruth
@@ -22,8 +23,6 @@ from services.pose.backends.onnx_session import (
     open_model,
 )
 from services.pose.boxes import cxcywh_to_xyxy, image_bbox, nms
-from pydantic import Field, field_validator
-
 from services.pose.letterbox import Letterbox
 from settings.base import Section, multiple_of_32
 from settings.pose import PoseSettings

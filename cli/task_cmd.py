@@ -1,0 +1,86 @@
+"""`deixis task pick|place|give`: send a task goal to the orchestrator and follow it.
+
+Feedback goes to stderr as it arrives; the last stdout line is the outcome as JSON. Exit 0 when
+the task SUCCEEDED, 1 otherwise; Ctrl-C cancels the goal (and waits, bounded, for CANCELED).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import signal
+import sys
+import time
+from typing import Any
+
+from cli.jsonview import dumps
+from schemas import keys
+from schemas.action import TaskFeedback, TaskGoal, TaskResult
+from services.runtime.actions import ActionClient
+from services.runtime.node import Node
+from settings import Settings
+
+#: Wait this long for the orchestrator's token before sending (the session may be joining).
+SERVER_WAIT_S = 10.0
+CANCEL_WAIT_S = 3.0
+
+
+async def _task(settings: Settings, args: argparse.Namespace) -> int:
+    node = Node("task", settings, announce=False)
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    try:
+        client: ActionClient[TaskResult, TaskFeedback] = ActionClient(
+            node, keys.orchestrator_action(settings.cell), TaskResult, TaskFeedback
+        )
+        deadline = time.monotonic() + SERVER_WAIT_S
+        while not await client.server_alive(0.5) and time.monotonic() < deadline:
+            await asyncio.sleep(0.2)
+        goal = TaskGoal(
+            task=args.task,
+            object=args.object,
+            criterion=args.criterion,
+            timeout_s=args.timeout,
+        )
+        g = await client.send_goal(goal)
+        last: dict[str, str] = {}
+
+        def show(fb: TaskFeedback) -> None:
+            """Each line once: strategies repeat what they wait for every half second."""
+            topic = fb.text.split(":", 1)[0] if fb.stage == "selecting" else fb.stage
+            if last.get(topic) != fb.text:
+                last[topic] = fb.text
+                print(f"[{fb.stage}] {fb.text}", file=sys.stderr, flush=True)
+
+        g.on_feedback(show)
+        if not g.done():
+            print(f"deixis task: {args.task} accepted as {g.goal_id}", file=sys.stderr, flush=True)
+            waiter = asyncio.ensure_future(g.wait(args.timeout + 5.0))
+            stopper = asyncio.ensure_future(stop.wait())
+            await asyncio.wait({waiter, stopper}, return_when=asyncio.FIRST_COMPLETED)
+            stopper.cancel()
+            if stop.is_set() and not g.done():
+                print("deixis task: cancelling", file=sys.stderr, flush=True)
+                await g.cancel()
+                await g.wait(CANCEL_WAIT_S)
+            waiter.cancel()
+        out: dict[str, Any] = {
+            "goal_id": g.goal_id,
+            "status": g.status.value,
+            "reason": g.reason,
+            "result": None if g.result is None else g.result.model_dump(mode="json"),
+        }
+        print(dumps(out), flush=True)
+        if stop.is_set():
+            return 130
+        return 0 if g.status.value == "SUCCEEDED" else 1
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(sig)
+        await node.close()
+
+
+def run_task(settings: Settings, args: argparse.Namespace) -> int:
+    return asyncio.run(_task(settings, args))

@@ -1,0 +1,210 @@
+"""`deixis up`: the cell's services as separate OS processes around a local Zenoh hub.
+
+The hub is a router-mode session in this process, listening on `zenoh.hub`; services and other
+commands (`deixis echo`, a plain zenoh-python session) connect to that endpoint, so nothing but
+loopback is used and no router binary is needed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import signal
+import sys
+import time
+from collections import defaultdict
+from typing import Any
+
+import zenoh
+
+from cli.jsonview import dumps
+from cli.task_judge import TaskJudge, watch_tasks
+from cli.truth_errors import TruthErrors
+from schemas import keys
+from schemas.keys import Hand
+from schemas.pointer import PointedPoint
+from schemas.sim import SimTruth
+from schemas.workspace import Workspace
+from services.launch import LocalCell
+from services.runtime.bridge import Policy
+from services.runtime.node import Node
+from settings import Settings
+
+log = logging.getLogger("deixis.up")
+
+
+class UpRun:
+    """One `up` session: hub, children, observation, summary."""
+
+    def __init__(self, settings: Settings, args: argparse.Namespace) -> None:
+        self.settings = settings
+        self.args = args
+        self.cell = LocalCell(
+            settings, args.cell, args.overrides, args.log_level, echo=not (args.quiet or args.json)
+        )
+        self.counts: defaultdict[str, int] = defaultdict(int)
+        self.errors = TruthErrors()
+        # With several pointer.modes, each mode's own stream is scored on the same frames too.
+        self.mode_errors: dict[str, TruthErrors] = (
+            {m: TruthErrors() for m in settings.pointer.modes}
+            if len(settings.pointer.modes) > 1
+            else {}
+        )
+        self.tasks = TaskJudge(settings.sim)
+        self.latest: dict[str, tuple[float, PointedPoint]] = {}
+        self.last_truth: SimTruth | None = None
+        self.started = time.monotonic()
+        self.workspace: dict[str, Any] | None = None
+
+    def _count(self, sample: zenoh.Sample) -> None:
+        self.counts[str(sample.key_expr)] += 1  # Zenoh thread; a dict increment is GIL-safe
+
+    async def run(self) -> int:
+        s = self.settings
+        hub = self.cell.open_hub() if self.cell.needs_hub else None
+        node = Node("up", s, announce=False)
+        counter = (hub or node.session).declare_subscriber(
+            f"{keys.cell_prefix(s.cell)}/**", self._count
+        )
+        tasks = [
+            asyncio.create_task(self._watch_truth(node)),
+            asyncio.create_task(watch_tasks(node, self.tasks)),
+        ] + [
+            asyncio.create_task(self._watch_points(node, key))
+            for key in keys.pointer_hands(s.cell, s.camera.id)
+        ]
+        tasks += [
+            asyncio.create_task(self._watch_mode_points(node, mode, hand))
+            for mode in self.mode_errors
+            for hand in ("left", "right")
+        ]
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        if self.args.seconds is not None:
+            loop.call_later(self.args.seconds, stop.set)
+        await self.cell.start(list(s.services))
+        print(
+            f"deixis up: cell {s.cell}, services {', '.join(s.services)}; "
+            + (f"hub {s.zenoh.hub}" if hub is not None else f"router {s.zenoh.connect}")
+            + (
+                f"; stopping after {self.args.seconds:g} s"
+                if self.args.seconds
+                else "; Ctrl-C stops"
+            ),
+            file=sys.stderr,
+            flush=True,
+        )
+        progress = asyncio.create_task(self._progress(stop))
+        await stop.wait()
+        progress.cancel()
+        self.workspace = await self._workspace_in_use(node)
+        await self.cell.stop()
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, progress, return_exceptions=True)
+        await node.close()
+        counter.undeclare()  # type: ignore[no-untyped-call]
+        self.cell.close_hub()
+        summary = self.summary()
+        if self.args.json:
+            print(dumps(summary), flush=True)
+        else:
+            print(self.human(summary), flush=True)
+        return 0 if self.cell.all_exited_cleanly() else 1
+
+    async def _workspace_in_use(self, node: Node) -> dict[str, Any] | None:
+        """The workspace the services answer with (source: sim, cell, aruco, web, file)."""
+        if "pointer" not in self.settings.services:
+            return None
+        msg = await node.get_message(keys.workspace(self.settings.cell), Workspace, timeout_s=1.0)
+        if msg is None:
+            return None
+        return {"source": msg.source, "camera_id": msg.camera_id, "stamp": msg.stamp}
+
+    async def _watch_points(self, node: Node, key: str) -> None:
+        async for item in node.subscribe(key, PointedPoint, Policy.FIFO, maxsize=4096):
+            self.errors.add_point(item.msg)
+            if item.msg.valid:
+                self.latest[item.msg.hand] = (time.monotonic(), item.msg)
+
+    async def _watch_mode_points(self, node: Node, mode: str, hand: Hand) -> None:
+        key = keys.pointer_hand_mode(self.settings.cell, self.settings.camera.id, hand, mode)
+        async for item in node.subscribe(key, PointedPoint, Policy.FIFO, maxsize=4096):
+            self.mode_errors[mode].add_point(item.msg)
+
+    async def _watch_truth(self, node: Node) -> None:
+        key = keys.sim_truth(self.settings.cell, self.settings.camera.id)
+        async for item in node.subscribe(key, SimTruth, Policy.FIFO, maxsize=4096):
+            self.errors.add_truth(item.msg)
+            for errors in self.mode_errors.values():
+                errors.add_truth(item.msg)
+            self.tasks.add_truth(item.msg)
+            self.last_truth = item.msg
+
+    async def _progress(self, stop: asyncio.Event) -> None:
+        if self.args.quiet or self.args.json:
+            return
+        while not stop.is_set():
+            await asyncio.sleep(2.0)
+            now = time.monotonic()
+            hands = self.errors.summary()
+            parts = [f"{now - self.started:5.1f}s"]
+            truth = self.last_truth
+            if truth is not None and truth.aimed_target and truth.phase == "holding":
+                parts.append(f"operator aims at {truth.aimed_target} with the {truth.hand} hand")
+            for hand, st in hands.items():
+                seen = self.latest.get(hand)
+                if seen is not None and now - seen[0] < 1.0 and seen[1].point_workplane:
+                    p = seen[1].point_workplane
+                    parts.append(f"{hand} hand points at table ({p.x:+.3f}, {p.y:+.3f}) m")
+                elif st["published"]:
+                    parts.append(f"{hand} hand not pointing")
+                err = st["mean_error_m"]
+                if err is not None:
+                    parts[-1] += f" [mean error so far {err * 100:.1f} cm, n={st['evaluated']}]"
+            print("deixis up: " + "; ".join(parts), file=sys.stderr, flush=True)
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "services": {
+                name: {"pid": c.proc.pid, "exit_code": c.exit_code}
+                for name, c in self.cell.children.items()
+            },
+            "messages": dict(sorted(self.counts.items())),
+            "pointer": self.errors.summary(),
+            **(
+                {"pointer_modes": {m: e.summary() for m, e in self.mode_errors.items()}}
+                if self.mode_errors
+                else {}
+            ),
+            "workspace": self.workspace,
+            "tasks": self.tasks.summary(),
+            "seconds": round(time.monotonic() - self.started, 2),
+        }
+
+    @staticmethod
+    def human(summary: dict[str, Any]) -> str:
+        lines = ["deixis up summary:"]
+        for name, st in summary["services"].items():
+            lines.append(f"  {name:10s} pid {st['pid']:7d} exit {st['exit_code']}")
+        for hand, st in summary["pointer"].items():
+            if st["mean_error_m"] is not None:
+                lines.append(
+                    f"  {hand} hand: {st['samples']} valid points, error vs truth mean "
+                    f"{st['mean_error_m'] * 100:.2f} cm, median {st['median_error_m'] * 100:.2f} cm"
+                )
+        for t in summary.get("tasks", []):
+            took = t["time_to_select_s"]
+            lines.append(
+                f"  task {t['task']:5s} {t['status']:9s} {t['target'] or '-':12s} by "
+                f"{t['strategy'] or '-':15s} correct {t['correct']}"
+                + (f", selected in {took:.2f} s" if took is not None else f" ({t['reason']})")
+            )
+        return "\n".join(lines)
+
+
+def run_up(settings: Settings, args: argparse.Namespace) -> int:
+    return asyncio.run(UpRun(settings, args).run())

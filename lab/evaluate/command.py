@@ -1,0 +1,21 @@
+"""`deixis evaluate accuracy|pick|place`: parse the protocol's own arguments, then run it."""
+
+from __future__ import annotations
+
+import argparse
+
+from settings import Settings
+
+
+def run_evaluate(settings: Settings, args: argparse.Namespace) -> int:
+    if args.evaluate == "accuracy":
+        from lab.evaluate.accuracy_cmd import run_accuracy
+
+        return run_accuracy(settings, args)
+    if args.evaluate == "pick":
+        from lab.evaluate.pick_cmd import run_pick
+
+        return run_pick(settings, args)
+    from lab.evaluate.place_cmd import run_place
+
+    return run_place(settings, args)

@@ -1,0 +1,208 @@
+"""`deixis evaluate pick`: the reference's pick test (thesis 4.2) in the simulated cell.
+
+Four bolts B1..B4 on the corners of a square of side l around the board centre; for every l a
+fresh cell; the operator points at B1, B2, B3, B4, B1, ... `--selections` times per bolt with
+the dominant hand; every gesture is a `gesture-pick` goal to deixis's snap and to the reference
+mode's. A selection succeeds when the picked object is the bolt aimed at. By default a goal
+accepts an ambiguous answer (nearest bolt, flagged), as the reference's nearest-object rule
+does; `--wait-ambiguous` keeps deixis's default of waiting instead, so ambiguity fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from lab.evaluate.cell import MODES
+from lab.evaluate.report import (
+    counts_text,
+    dumps,
+    md_table,
+    out_dir,
+    pct_text,
+    write_json,
+    write_markdown,
+)
+from lab.evaluate.selection import (
+    Round,
+    RoundSpec,
+    Timing,
+    check_round,
+    play_rounds,
+    protocol_timing,
+)
+from lab.evaluate.selection_scoring import (
+    BOLTS,
+    MAX_SELECTIONS,
+    board_centre,
+    bolt_square,
+    check_count,
+    cm_key,
+    max_side_m,
+    parse_lengths_cm,
+    summarise_pick,
+)
+from lab.evaluate.toml_literal import override
+from settings import Settings
+
+#: A small bolt as the default scene has them (diameter, diameter, height), metres.
+BOLT_SIZE_M = (0.018, 0.018, 0.035)
+BOLT_COLOR = (165, 165, 170)
+
+
+def bolt_overrides(bolts: dict[str, tuple[float, float]]) -> list[str]:
+    """The four bolts as the scene's only objects; the simulated detector reports them."""
+    objects = [
+        {
+            "id": name,
+            "class_name": "bolt",
+            "group": "bolt",
+            "position": list(xy),
+            "size": list(BOLT_SIZE_M),
+            "color": list(BOLT_COLOR),
+        }
+        for name, xy in bolts.items()
+    ]
+    return [override("sim.objects", objects), override("sim.detections.enabled", True)]
+
+
+def _fail(message: str) -> int:
+    print(f"deixis evaluate pick: {message}", file=sys.stderr)
+    return 2
+
+
+def run_pick(settings: Settings, args: argparse.Namespace) -> int:
+    board = settings.sim.board
+    upper = max_side_m(board.width_m, board.height_m) * 100.0
+    hold = getattr(args, "hold", None)
+    try:
+        sides = parse_lengths_cm(args.sides, "--sides", upper_cm=upper)
+        check_count(args.selections, "--selections", 1, MAX_SELECTIONS)
+        if hold is not None and not 0.0 < hold <= 30.0:
+            raise ValueError(f"--hold: {hold} s is out of range, give 0..30 s")
+    except ValueError as exc:
+        return _fail(str(exc))
+    if settings.camera.source != "synthetic":
+        return _fail("the pick protocol runs in the simulated cell (camera.source = synthetic)")
+    try:
+        out = out_dir(args.out) if args.out else None
+    except NotADirectoryError as exc:
+        return _fail(str(exc))
+    timing = protocol_timing(settings, hold)
+    centre = board_centre(board.width_m, board.height_m)
+    layouts = {cm_key(side): bolt_square(side, centre) for side in sides}
+    wait = bool(getattr(args, "wait_ambiguous", False))
+    specs = [
+        RoundSpec(
+            key=key,
+            label=f"pick l={key} cm",
+            strategy="gesture-pick",
+            task="pick",
+            targets=BOLTS,
+            selections=args.selections,
+            timing=timing,
+            protocol_overrides=tuple(bolt_overrides(bolts)),
+            allow_ambiguous=not wait,
+        )
+        for key, bolts in layouts.items()
+    ]
+    for spec in specs:
+        check_round(args.cell, args.overrides, spec)  # SettingsError: exit 2 in main
+    t0 = time.monotonic()
+    rounds = play_rounds(args.cell, args.overrides, specs, "pick", "l", args.log_level)
+    if rounds is None:
+        return 1
+    results = pick_results(rounds, layouts, args.selections, timing, settings, not wait)
+    results["wall_time_s"] = time.monotonic() - t0
+    if out is not None:
+        _write(out, results, rounds)
+    print(_table(results), file=sys.stderr)
+    if args.json:
+        print(dumps(results), flush=True)
+    return 0
+
+
+def pick_results(
+    rounds: list[Round],
+    layouts: dict[str, dict[str, tuple[float, float]]],
+    selections: int,
+    timing: Timing,
+    settings: Settings,
+    allow_ambiguous: bool,
+) -> dict[str, Any]:
+    """The summary (`--json` and results.json): success rate per side l (cm) per mode."""
+    outcomes = [o for r in rounds for o in r.outcomes]
+    keys = list(layouts)
+    summary = summarise_pick(outcomes, keys, MODES)
+    return {
+        "protocol": "pick",
+        **summary,
+        "sides_cm": [float(k) for k in keys],
+        "selections_per_bolt": selections,
+        "bolts_workplane_m": {k: {b: list(xy) for b, xy in v.items()} for k, v in layouts.items()},
+        "allow_ambiguous": allow_ambiguous,
+        "rounds": {r.key: r.info() for r in rounds},
+        "timing_s": timing.as_dict(),
+        "seed": settings.sim.seed,
+        "camera_fps": settings.camera.fps,
+        "stability": {"window": settings.snap.window, "radius_m": settings.snap.radius_m},
+    }
+
+
+def _table(results: dict[str, Any]) -> str:
+    rows = []
+    for key in results["bolts_workplane_m"]:
+        row: list[object] = [key]
+        for mode in MODES:
+            s = results[mode]
+            row += [
+                pct_text(s["success_rate"][key]),
+                f"{s['successes'][key]}/{s['selections'][key]}",
+                s["ambiguous"][key],
+                counts_text(s["failures"][key]),
+            ]
+        rows.append(row)
+    header = ["l (cm)"]
+    for mode in MODES:
+        header += [f"{mode} success", f"{mode} n", f"{mode} ambiguous", f"{mode} failures"]
+    return md_table(header, rows)
+
+
+def _write(out: Path, results: dict[str, Any], rounds: list[Round]) -> None:
+    from lab.evaluate.selection_plots import plot_pick_points, plot_success
+
+    full = dict(results)
+    full["gestures"] = [o.as_dict() for r in rounds for o in r.outcomes]
+    write_json(out, full)
+    keys = list(results["bolts_workplane_m"])
+    plot_success(
+        out / "pick_success.png",
+        [float(k) for k in keys],
+        {m: [results[m]["success_rate"][k] for k in keys] for m in MODES},
+        xlabel="bolt square side l (cm)",
+        title=f"Pick: success rate per side l ({results['selections_per_bolt']} per bolt)",
+    )
+    plot_pick_points(
+        out / "pick_points.png",
+        results["bolts_workplane_m"],
+        [o for r in rounds for o in r.outcomes],
+    )
+    t = results["timing_s"]
+    text = "\n\n".join(
+        [
+            "# Pick protocol (simulated cell)",
+            f"Four bolts on a square of side l around the board centre, "
+            f"{results['selections_per_bolt']} selections per bolt, dominant hand, "
+            f"`gesture-pick` goals to both modes' strategy servers. Seed {results['seed']}, "
+            f"gesture {t['gesture_s']:.2f} s (hold {t['hold_s']:.2f} s), ambiguous answers "
+            f"{'accepted' if results['allow_ambiguous'] else 'waited on'}, "
+            f"wall time {results['wall_time_s']:.0f} s.",
+            _table(results),
+            "![pick success](pick_success.png)",
+            "![gestured points](pick_points.png)",
+        ]
+    )
+    write_markdown(out, text)
