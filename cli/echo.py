@@ -7,7 +7,7 @@ import asyncio
 import signal
 import sys
 
-from cli.jsonview import dumps, sample_to_json
+from schemas.jsonview import dumps, sample_to_json
 from services.runtime.node import Node
 from settings import Settings
 
@@ -48,3 +48,13 @@ def run_echo(settings: Settings, args: argparse.Namespace) -> int:
     except BrokenPipeError:
         sys.stderr.close()
         return 0
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    p.add_argument("keyexpr")
+    p.add_argument("--count", type=int, default=0, help="stop after N messages")
+    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    p.add_argument("--full", action="store_true", help="print binary fields in base64")
+
+
+run = run_echo

@@ -14,8 +14,8 @@ import sys
 import time
 from typing import Any
 
-from cli.jsonview import dumps
 from schemas import keys
+from schemas.jsonview import dumps
 from schemas.status import ServiceStatus
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
@@ -67,3 +67,11 @@ def run_health(settings: Settings, args: argparse.Namespace) -> int:
     if not healthy:
         print(f"deixis health: {service} is not healthy", file=sys.stderr)
     return 0 if healthy else 1
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    p.add_argument("service")
+    p.add_argument("--timeout", type=float, default=None, help="seconds to wait for its status")
+
+
+run = run_health

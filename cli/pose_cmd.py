@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from cli.jsonview import dumps
+from schemas.jsonview import dumps
 from schemas.pose import COCO17, Person2D
 from services.pose.backends import NAMES, BackendError, make_backend
 from services.pose.draw import draw_people
@@ -56,9 +56,10 @@ def run_pose(settings: Settings, args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    pose.backend = backend_name
+    update: dict[str, object] = {"backend": backend_name}
     if args.model:
-        pose.model = args.model
+        update["model"] = args.model
+    settings = settings.model_copy(update={"pose": pose.model_copy(update=update)})
     try:
         rgb = read_rgb(args.image)
     except ValueError as exc:
@@ -102,3 +103,14 @@ def run_pose(settings: Settings, args: argparse.Namespace) -> int:
         if args.out:
             print(f"  drawn to {args.out}")
     return 0
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    p.add_argument("image", help="photo (any format OpenCV reads)")
+    p.add_argument("--backend", default=None, help="movenet (default), yolo-pose, rtmpose")
+    p.add_argument("--model", default=None, help="ONNX model file (default: the bundled MoveNet)")
+    p.add_argument("--json", action="store_true", help="print people as JSON")
+    p.add_argument("--out", default=None, metavar="VIS.png", help="draw the skeletons here")
+
+
+run = run_pose

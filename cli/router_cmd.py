@@ -16,7 +16,7 @@ import sys
 import zenoh
 
 from services.runtime.notify import Notifier
-from settings import SettingsError
+from settings import Settings, SettingsError
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
 
@@ -80,3 +80,17 @@ async def serve_router(conf: zenoh.Config) -> int:
 def run_router(args: argparse.Namespace) -> int:
     conf = router_config(args.config, args.listen, args.cfg)
     return asyncio.run(serve_router(conf))
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", default=None, help="router JSON5 config (deploy/zenoh/router.json5)")
+    p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
+    p.add_argument("--cfg", action="append", default=[], metavar="KEY:JSON5", help="override")
+
+
+def log_name(_: argparse.Namespace) -> str:
+    return "router"
+
+
+def run(_: Settings, args: argparse.Namespace) -> int:
+    return run_router(args)

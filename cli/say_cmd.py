@@ -44,3 +44,13 @@ async def _say(settings: Settings, args: argparse.Namespace) -> int:
 
 def run_say(settings: Settings, args: argparse.Namespace) -> int:
     return asyncio.run(_say(settings, args))
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    p.add_argument("text")
+    p.add_argument("--language", default="en")
+    p.add_argument("--confidence", type=float, default=1.0)
+    p.add_argument("--partial", action="store_true", help="not final (selects nothing)")
+
+
+run = run_say

@@ -3,6 +3,7 @@ build on."""
 
 from __future__ import annotations
 
+import argparse
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -61,3 +62,14 @@ def run_schema(out: str | None, check: bool) -> int:
         paths = write(directory)
         print(f"wrote {len(paths)} {what} files to {directory}", file=sys.stderr)
     return 0
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--out", default=None, help="directory (default: schemas/json; payloads in OUT/examples)"
+    )
+    p.add_argument("--check", action="store_true", help="fail if the files are stale")
+
+
+def run(_: None, args: argparse.Namespace) -> int:
+    return run_schema(args.out, args.check)

@@ -13,9 +13,9 @@ import sys
 import time
 from typing import Any
 
-from cli.jsonview import dumps
 from schemas import keys
 from schemas.action import TaskFeedback, TaskGoal, TaskResult
+from schemas.jsonview import dumps
 from services.runtime.actions import ActionClient
 from services.runtime.node import Node
 from settings import Settings
@@ -84,3 +84,13 @@ async def _task(settings: Settings, args: argparse.Namespace) -> int:
 
 def run_task(settings: Settings, args: argparse.Namespace) -> int:
     return asyncio.run(_task(settings, args))
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    p.add_argument("task", choices=["pick", "place", "give"])
+    p.add_argument("--timeout", type=float, default=30.0, help="seconds before the task aborts")
+    p.add_argument("--object", default=None, help="object or group already named")
+    p.add_argument("--criterion", choices=["speed", "fusion"], default=None)
+
+
+run = run_task

@@ -18,7 +18,7 @@ TEMPLATE_EXE = "/opt/deixis/venv/bin/deixis"
 TEMPLATE_ETC = "/etc/deixis"
 TEMPLATE_USER = "deixis"
 DEFAULT_PREFIX = "/etc/systemd/system"
-UNITS_DIR = Path(__file__).resolve().parents[2] / "deploy" / "systemd"
+UNITS_DIR = Path(__file__).resolve().parents[1] / "deploy" / "systemd"
 #: Where ProtectHome=yes would hide the executable.
 _HOME_ROOTS = ("/home/", "/root/", "/run/user/")
 
@@ -90,3 +90,14 @@ def run_install_units(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return 0
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--prefix", default="/etc/systemd/system", help="directory to write them to")
+    p.add_argument("--etc", default="/etc/deixis", help="where deixis.env and configs live")
+    p.add_argument("--user", default="deixis", help="the user the services run as")
+    p.add_argument("--exe", default=None, help="deixis executable (default: this venv's)")
+
+
+def run(_: None, args: argparse.Namespace) -> int:
+    return run_install_units(args)

@@ -18,10 +18,10 @@ from typing import Any
 
 import zenoh
 
-from cli.jsonview import dumps
 from cli.task_judge import TaskJudge, watch_tasks
 from cli.truth_errors import TruthErrors
 from schemas import keys
+from schemas.jsonview import dumps
 from schemas.keys import Hand
 from schemas.pointer import PointedPoint
 from schemas.sim import SimTruth
@@ -208,3 +208,12 @@ class UpRun:
 
 def run_up(settings: Settings, args: argparse.Namespace) -> int:
     return asyncio.run(UpRun(settings, args).run())
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
+    p.add_argument("--quiet", action="store_true", help="no periodic progress lines")
+
+
+run = run_up

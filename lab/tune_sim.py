@@ -50,7 +50,8 @@ from services.pointer.service import Pointer, _FrameDecoded
 from services.pose.backends import make_backend
 from services.pose.tracker import Tracker
 from services.runtime.images import color_array, depth_array, depth_image, rgb_image
-from services.workspace.startup import initial_workspace
+from services.workspace.model import WorkspaceModel
+from services.workspace.startup import configured_workspace
 from settings import Settings, SettingsError, load_settings
 
 F64 = NDArray[np.float64]
@@ -116,7 +117,8 @@ def run(
     intr = intrinsics_of(info)
     backend = make_backend(settings)
     tracker = Tracker(settings.pose.tracker) if settings.pose.tracker.enabled else None
-    pointer = Pointer(settings, initial_workspace(settings))
+    table = configured_workspace(settings) or WorkspaceModel.from_message(source.workspace())
+    pointer = Pointer(settings, table)
     operator = source.cell.operator
     sampler = SimSampler(gestures, samples, MODES)
     misses: dict[int, RayMiss] = {}

@@ -27,7 +27,6 @@ from typing import Any
 
 import psutil
 
-from cli.jsonview import dumps
 from lab.bench.pose import bench_overrides as pose_bench_overrides
 from lab.bench.pose import bench_pose, inference_ms
 from lab.bench.rss import RssSampler
@@ -44,6 +43,7 @@ from lab.evaluate.toml_literal import override
 from schemas import keys
 from schemas.camera import Frame
 from schemas.codec import DecodeError, decode
+from schemas.jsonview import dumps
 from schemas.pointer import PointedPoint
 from schemas.pose import People2D
 from schemas.status import ServiceStatus

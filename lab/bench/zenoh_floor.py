@@ -199,11 +199,10 @@ async def zenoh_floor(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from cli.main import add_settings_args
-
     parser = argparse.ArgumentParser(prog="bench_zenoh", description=__doc__)
     parser.add_argument("role", choices=["ping", "pong"])
-    add_settings_args(parser)
+    parser.add_argument("--cell", default=None, help="the bench's cell file")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="K=V")
     parser.add_argument("--size", type=int, default=1_536_000, help="payload bytes")
     parser.add_argument("--count", type=int, default=200, help="measured round trips")
     args = parser.parse_args(argv)

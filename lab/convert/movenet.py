@@ -20,7 +20,7 @@ it bit-for-bit and check it against the sha256 recorded in ``NOTICE.md``:
 4. convert with ``python -m tf2onnx.convert --tflite ... --opset 17``;
 5. run the TFLite interpreter and onnxruntime side by side on deterministic
    sample inputs and assert that the outputs agree (max abs diff < 1e-4);
-6. write ``movenet_multipose_lightning.onnx`` next to this script and print
+6. write ``services/pose/models/movenet_multipose_lightning.onnx`` and print
    its sha256 (and compare it with the recorded one).
 
 Determinism
@@ -73,6 +73,8 @@ TFLITE_SHA256 = "d4489f89e6bd6777a8b9a1a16189832131f84ff90d82fae729e670b84d7948d
 
 OPSET = 17
 OUTPUT_NAME = "movenet_multipose_lightning.onnx"
+#: Where the pose service loads it from (this script only needs the standard library).
+BUNDLED_MODEL = Path(__file__).resolve().parents[2] / "services" / "pose" / "models" / OUTPUT_NAME
 # sha256 of the file this script produces with TOOLCHAIN_LOCK (see NOTICE.md).
 EXPECTED_ONNX_SHA256 = "0da82242ddaac7f63141f9579e978c67ea8eb69f9500fde21e4077e4bfed001d"
 MAX_ABS_DIFF = 1e-4
@@ -470,7 +472,7 @@ def verify(
 
 
 def default_photos() -> list[Path]:
-    data = Path(__file__).resolve().parents[3] / "tests" / "data"
+    data = Path(__file__).resolve().parents[2] / "tests" / "data"
     return sorted(p for p in data.glob("*") if p.suffix.lower() in {".jpg", ".jpeg", ".png"})
 
 
@@ -488,8 +490,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--output",
         type=Path,
-        default=Path(__file__).resolve().parent / OUTPUT_NAME,
-        help="where to write the ONNX model (default: next to this script)",
+        default=BUNDLED_MODEL,
+        help="where to write the ONNX model (default: the bundled model in services/pose/models)",
     )
     parser.add_argument(
         "--photo",

@@ -21,10 +21,12 @@ from typing import Any, Literal
 
 import numpy as np
 
+from lab.evaluate.errors import ProtocolError
 from lab.evaluate.stats import ErrorStats, ratio, summarize
 from schemas.pointer import PointedPoint
 from schemas.sim import SimTruth
 from services.pose.backends.simulated import SimulatedBackend, SimulatedPoseSettings
+from services.sim.pairing import TruthPairing
 from settings import Settings
 from settings.base import Hand
 
@@ -40,14 +42,6 @@ HOLD_MARGIN = 1.4
 HOLD_EXTRA_S = 0.5
 
 Vec = np.ndarray
-
-
-class ProtocolError(ValueError):
-    """Arguments the protocol cannot run with; the message says what to fix."""
-
-
-class EvaluationError(RuntimeError):
-    """A run that could not produce results; the message says what went wrong."""
 
 
 # --- arguments ----------------------------------------------------------------------------------
@@ -181,20 +175,10 @@ def first_n(samples: Iterable[Sample], n: int) -> list[Sample]:
 SampleKey = tuple[str, int]  # (mode, gesture index)
 
 
-@dataclass(frozen=True, slots=True)
-class _Truth:
-    phase: str
-    gesture_index: int
-    hand: str | None
-    camera: Vec | None
-    workplane: Vec | None
-
-
 class SimSampler:
-    """The sample rule over a stream of SimTruth and PointedPoint messages (any order).
-
-    Points whose truth has not arrived yet wait (bounded); truths are kept per frame_seq for
-    the whole run (a few small arrays per frame).
+    """The sample rule over a stream of SimTruth and PointedPoint messages (any order): the
+    first N points of each mode per gesture, paired with their frames' truth by
+    `services.sim.pairing` (truths are kept for the whole run: a few small arrays per frame).
     """
 
     def __init__(
@@ -207,52 +191,37 @@ class SimSampler:
         self.gestures = list(gestures)
         self.n = samples
         self.modes = list(modes)
-        self._truth: dict[int, _Truth] = {}
-        self._pending: list[PointedPoint] = []
-        self._max_pending = max_pending
+        self._pairing = TruthPairing(self._pair, keep_truths=None, max_pending=max_pending)
         self._got: defaultdict[SampleKey, list[Sample]] = defaultdict(list)
-        self.truths = 0
         self.points = 0
         self.valid_points = 0
-        self.last_truth_seq = -1
+
+    @property
+    def truths(self) -> int:
+        return self._pairing.truths
+
+    @property
+    def last_truth_seq(self) -> int:
+        return self._pairing.last_truth_seq
 
     def add_truth(self, truth: SimTruth) -> None:
-        self.truths += 1
-        self.last_truth_seq = max(self.last_truth_seq, truth.frame_seq)
-        self._truth[truth.frame_seq] = _Truth(
-            truth.phase,
-            truth.gesture_index,
-            truth.hand,
-            _vec(truth.aimed_point),
-            _vec(truth.aimed_point_workplane),
-        )
-        if self._pending:
-            waiting, self._pending = self._pending, []
-            for point in waiting:
-                self._score(point)
+        self._pairing.add_truth(truth)
 
     def add_point(self, point: PointedPoint) -> None:
         self.points += 1
         if not point.valid or point.mode not in self.modes:
             return
         self.valid_points += 1
-        self._score(point)
+        self._pairing.add_point(point)
 
-    def _score(self, point: PointedPoint) -> None:
-        truth = self._truth.get(point.frame_seq)
-        if truth is None:
-            # Truth comes in frame order from one publisher: a missing older one was lost.
-            if point.frame_seq > self.last_truth_seq:
-                self._pending.append(point)
-                del self._pending[: -self._max_pending]
-            return
+    def _pair(self, point: PointedPoint, truth: SimTruth) -> None:
         g = truth.gesture_index
-        if truth.phase != "holding" or not 0 <= g < len(self.gestures):
+        if not 0 <= g < len(self.gestures) or point.hand != self.gestures[g].side:
             return
-        gesture = self.gestures[g]
-        if point.hand != gesture.side or truth.hand != gesture.side or truth.camera is None:
-            return
-        self._got[(point.mode, g)].append(sample_of(point, truth.camera, truth.workplane))
+        truth_camera = _vec(truth.aimed_point)
+        assert truth_camera is not None  # a holding truth has its aimed point
+        sample = sample_of(point, truth_camera, _vec(truth.aimed_point_workplane))
+        self._got[(point.mode, g)].append(sample)
 
     def count(self, mode: str, index: int) -> int:
         return min(self.n, len(self._got.get((mode, index), ())))

@@ -23,10 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from lab.evaluate.accuracy import (
-    EvaluationError,
     Gesture,
     HandRole,
-    ProtocolError,
     Sample,
     SampleKey,
     SimSampler,
@@ -42,6 +40,7 @@ from lab.evaluate.accuracy import (
 )
 from lab.evaluate.cell import MODES, EvalCell
 from lab.evaluate.correction_analysis import corrected_loo, fit_correction
+from lab.evaluate.errors import EvaluationError, ProtocolError
 from lab.evaluate.report import dumps, out_dir, write_json, write_markdown
 from lab.evaluate.toml_literal import override
 from schemas import keys

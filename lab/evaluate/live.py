@@ -24,13 +24,13 @@ from typing import Any
 import numpy as np
 
 from lab.evaluate.accuracy import (
-    EvaluationError,
     Gesture,
     Sample,
     SampleKey,
     first_n,
     sample_of,
 )
+from lab.evaluate.errors import EvaluationError
 from schemas.pointer import PointedPoint
 from services.runtime.node import Node
 from services.snap.stability import Stability, check

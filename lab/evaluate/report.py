@@ -5,13 +5,13 @@ Plots use matplotlib's Agg backend (no display on cell PCs or CI).
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import matplotlib
+
+from schemas.jsonview import dumps as json_dumps
 
 matplotlib.use("Agg")
 
@@ -25,19 +25,9 @@ def out_dir(path: str | Path) -> Path:
     return p
 
 
-def _clean(value: Any) -> Any:
-    """NaN and infinity are not JSON: write them as null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    return value
-
-
 def dumps(results: dict[str, Any], indent: int | None = None) -> str:
-    return json.dumps(_clean(results), indent=indent, allow_nan=False)
+    """Evaluation results as JSON, spaced for people (the one writer, `schemas.jsonview`)."""
+    return json_dumps(results, indent=indent, compact=False)
 
 
 def write_json(directory: Path, results: dict[str, Any], name: str = "results.json") -> Path:

@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
 from lab.evaluate.cell import MODES, EvalCell, snap_prefix
+from lab.evaluate.errors import EvaluationError
 from lab.evaluate.selection_scoring import Outcome
 from lab.evaluate.toml_literal import override
 from schemas import keys
@@ -51,10 +52,6 @@ ANSWER_GRACE_S = 10.0
 MIN_GOAL_TIMEOUT_S = 0.5
 
 _ACTIVE = ("raising", "settling", "holding", "lowering")
-
-
-class ProtocolError(RuntimeError):
-    """The round could not be run (services crashed or never became ready)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -247,14 +244,14 @@ async def _wait_ready(
     try:
         while True:
             if crashed := cell.crashed():
-                raise ProtocolError(f"services exited early: {', '.join(crashed)}")
+                raise EvaluationError(f"services exited early: {', '.join(crashed)}")
             alive = [await c.server_alive(0.5) for c in clients.values()]
             if all(alive) and seen >= set(MODES):
                 return
             if time.monotonic() > deadline:
                 missing = [m for m, a in zip(clients, alive, strict=True) if not a]
                 quiet = sorted(set(MODES) - seen)
-                raise ProtocolError(
+                raise EvaluationError(
                     f"not ready after {READY_TIMEOUT_S:g} s: strategy servers down {missing}, "
                     f"pointer modes silent {quiet}"
                 )
@@ -343,15 +340,15 @@ async def run_round(
         launched = 0
         while launched < total:
             if crashed := cell.crashed():
-                raise ProtocolError(f"services exited early: {', '.join(crashed)}")
+                raise EvaluationError(f"services exited early: {', '.join(crashed)}")
             if time.monotonic() - t0 > budget:
-                raise ProtocolError(
+                raise EvaluationError(
                     f"{spec.label}: only {launched} of {total} gestures in {budget:.0f} s"
                 )
             try:
                 item = await asyncio.wait_for(anext(it), TRUTH_SILENCE_S)
             except TimeoutError:
-                raise ProtocolError(f"no simulation truth for {TRUTH_SILENCE_S:g} s") from None
+                raise EvaluationError(f"no simulation truth for {TRUTH_SILENCE_S:g} s") from None
             gesture = tracker.add(item.msg)
             if gesture is None:
                 continue
@@ -417,6 +414,6 @@ def play_rounds(
 
     try:
         return asyncio.run(run_all())
-    except ProtocolError as exc:
+    except EvaluationError as exc:
         print(f"deixis evaluate {protocol}: {exc}", file=sys.stderr)
         return None

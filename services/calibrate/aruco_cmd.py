@@ -15,9 +15,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cli.jsonview import dumps
 from schemas import keys
 from schemas.camera import Frame
+from schemas.jsonview import dumps
 from services.calibrate.aruco import (
     ArucoCalibration,
     CalibrationError,

@@ -11,6 +11,7 @@ from schemas.camera import CameraInfo, Frame
 from services.camera.senses_publisher import SimSession
 from services.camera.sources.base import FrameSource, SourceEnded, SourceError
 from services.camera.sources.synthetic import SyntheticSource, truth_message
+from services.camera.table import SourceTable
 from services.runtime.images import depth_image, rgb_image
 from services.runtime.lifecycle import ServiceFatal
 from services.runtime.meters import RateMeter
@@ -70,6 +71,13 @@ async def main(node: Node) -> None:
 
     node.queryable(keys.camera_info(s.cell, cam.id), answer_info)
     info_pub.put(info)
+    table = source.workspace()
+    calibrated = bool(s.workspace.file or s.workspace.corners)
+    table_task = (
+        asyncio.create_task(SourceTable(node, table).run())
+        if table is not None and not calibrated
+        else None
+    )
     node.ready()  # publishes only: no subscription wait would say it
     session = (
         SimSession(node, s.sim, source.cell.operator)
@@ -122,4 +130,7 @@ async def main(node: Node) -> None:
             rate.tick()
             node.metrics.update(fps=rate.rate(), frames=seq, skipped=skipped)
     finally:
+        if table_task is not None:
+            table_task.cancel()
+            await asyncio.gather(table_task, return_exceptions=True)
         await asyncio.to_thread(source.close)

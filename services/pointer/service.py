@@ -206,7 +206,7 @@ class Pointer:
 async def main(node: Node) -> None:
     s = node.settings
     cam = s.camera.id
-    pointer = Pointer(s, initial_workspace(s))
+    pointer = Pointer(s, await initial_workspace(node))
     frame_key = keys.camera_frame(s.cell, cam)
     frames: SeqRing[_FrameDecoded] = SeqRing(s.pointer.frame_ring)
     hand_pubs = {h: node.publisher(keys.pointer_hand(s.cell, cam, h)) for h in s.pointer.hands}

@@ -160,6 +160,10 @@ class Subscription(Generic[M]):
     async def __anext__(self) -> Received[M]:
         return await self._queue.get()
 
+    async def receive(self) -> Received[M]:
+        """The next message, for a wait that is not the service's work (no readiness implied)."""
+        return await self._queue.get()
+
     def close(self) -> None:
         self._undeclare()
         self._queue.close()

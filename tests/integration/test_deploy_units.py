@@ -149,7 +149,7 @@ def test_a_unit_pointing_at_a_missing_file_fails_at_start_with_its_path(
     unit, _ = _read(installed, "deixis-pointer.service")
     example = _environment_file(ROOT / "deploy" / "systemd" / "deixis.env")
     env = {"PATH": "/usr/bin:/bin", **example}
-    env["DEIXIS_CELL"] = str(ROOT / "services" / "runtime" / "cells" / "default.toml")
+    env["DEIXIS_CELL"] = str(ROOT / "settings" / "cells" / "default.toml")
     env["ZENOH_CONFIG"] = str(ROOT / "deploy" / "zenoh" / "service.json5")
     env[variable] = str(tmp_path / "etc" / missing)
     argv = shlex.split(unit["Service"]["ExecStart"])

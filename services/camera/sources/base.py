@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from schemas.camera import CameraInfo
+from schemas.workspace import Workspace
 
 
 class SourceError(Exception):
@@ -44,6 +45,11 @@ class FrameSource(Protocol):
 
     def read(self) -> Capture:
         """The next capture; SourceEnded at the end of a finite stream, SourceError on failure."""
+        ...
+
+    def workspace(self) -> Workspace | None:
+        """The table as the source itself knows it (the simulated cell's board), else None:
+        a real camera's table comes from a calibrator."""
         ...
 
     def close(self) -> None: ...

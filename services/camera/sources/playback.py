@@ -128,6 +128,10 @@ class PlaybackSource:
             if waited >= self._stall_s:
                 raise SourceError(f"playback of {self.path} stalled: no frame for {waited:.0f} s")
 
+    def workspace(self) -> None:
+        """A real camera knows no table: a calibrator publishes it."""
+        return None
+
     def close(self) -> None:
         """Stop the playback; safe to call twice."""
         with self._lock:

@@ -297,6 +297,10 @@ class RealSenseSource:
                 self._reconnect(f"no frame for {waited:.1f} s")
                 waited = 0.0
 
+    def workspace(self) -> None:
+        """A real camera knows no table: a calibrator publishes it."""
+        return None
+
     def close(self) -> None:
         """Stop streaming; a `read()` blocked in another thread raises SourceError."""
         self._closed.set()

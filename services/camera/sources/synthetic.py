@@ -6,8 +6,11 @@ import time
 
 from schemas.camera import CameraInfo, DistortionModel
 from schemas.sim import SimTruth
+from schemas.workspace import Workspace
 from services.camera.sources.base import Capture
 from services.sim.cell import SimFrame, SimulatedCell
+from services.sim.scene import board_corners_camera
+from services.workspace.model import WorkspaceModel
 from settings.sim import SimConfig
 
 
@@ -20,6 +23,7 @@ class SyntheticSource:
         self, config: SimConfig, camera_id: str, width: int, height: int, fps: float
     ) -> None:
         self._camera_id = camera_id
+        self._config = config
         self._fps = fps
         self.cell = SimulatedCell(config, width, height, fps)
         self._seq = 0
@@ -51,6 +55,11 @@ class SyntheticSource:
         self._seq += 1
         # Stamped when rendered, as a device stamps at exposure: latency excludes render time.
         return Capture(frame.color, frame.depth, time.time(), {"sim": frame})
+
+    def workspace(self) -> Workspace:
+        """The simulated board's corners as the camera sees them: the sim's own calibration."""
+        corners = board_corners_camera(self._config)
+        return WorkspaceModel.from_corners(self._camera_id, corners, "sim").to_message()
 
     def close(self) -> None:
         return None

@@ -1,4 +1,5 @@
-"""Turn any sample into JSON: deixis schemas decoded and validated, other msgpack as is."""
+"""JSON views of the wire: any sample as JSON (deixis schemas decoded and validated, other
+msgpack as is), and the one strict JSON writer."""
 
 from __future__ import annotations
 
@@ -52,5 +53,19 @@ def sample_to_json(key: str, payload: bytes, encoding: str, full: bool = False) 
     return line
 
 
-def dumps(obj: Any) -> str:
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False)
+def _finite(value: Any) -> Any:
+    """NaN and infinity are not JSON: write them as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
+def dumps(obj: Any, indent: int | None = None, compact: bool = True) -> str:
+    """The one JSON writer of every command and report: strict JSON (NaN and infinity as null);
+    compact for machine lines, spaced or indented for what people read."""
+    separators = (",", ":") if compact and indent is None else None
+    return json.dumps(_finite(obj), indent=indent, separators=separators, allow_nan=False)

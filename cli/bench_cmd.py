@@ -1,0 +1,70 @@
+"""`deixis bench [all|pipeline|pose]`: the live pipeline measured (lab code, the `lab` extra)."""
+
+from __future__ import annotations
+
+import argparse
+
+from cli.args import add_settings_args, count, count_or_zero, positive
+from settings import Settings
+
+SETTINGS_ON_SUBCOMMANDS = True
+
+
+def add_bench_args(parser: argparse.ArgumentParser, *, seconds: float, everything: bool) -> None:
+    """Options of `deixis bench` (all) and `deixis bench pipeline`."""
+    add_settings_args(parser)
+    parser.add_argument(
+        "--seconds", type=positive, default=seconds, help=f"measured window (default {seconds:g})"
+    )
+    parser.add_argument("--json", action="store_true", help="print the report as one JSON line")
+    parser.add_argument(
+        "--modes",
+        choices=["deixis", "both"],
+        default=None,
+        help="pointer modes to run: deixis (the default) or both with the reference",
+    )
+    parser.add_argument(
+        "--pose-backend",
+        default=None,
+        help="pose backend to measure (default the cell's; its simulated one becomes movenet)",
+    )
+    if everything:
+        parser.add_argument(
+            "--hold",
+            type=positive,
+            default=2.0,
+            help="seconds the operator holds each gesture at an object (default 2)",
+        )
+        parser.add_argument(
+            "--pings", type=count, default=200, help="measured Zenoh round trips (default 200)"
+        )
+        parser.add_argument(
+            "--model-runs",
+            type=count_or_zero,
+            default=100,
+            help="in-process pose model runs when the pipeline's pose is simulated (0: none)",
+        )
+
+
+def register(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Without WHAT, or with `all`: latency per hop, throughput, time to select, "
+        "peak RSS per service and the raw Zenoh floor, in one run."
+    )
+    add_bench_args(p, seconds=60.0, everything=True)
+    bench = p.add_subparsers(dest="bench", required=False, metavar="[WHAT]")
+    b = bench.add_parser("all", help="everything below in one run (the default)")
+    add_bench_args(b, seconds=60.0, everything=True)
+    b = bench.add_parser("pipeline", help="frame -> pointed point latency through real processes")
+    add_bench_args(b, seconds=20.0, everything=False)
+    b = bench.add_parser("pose", help="pose inference and frame -> People2D latency, 640x480")
+    add_settings_args(b)
+    b.add_argument("--seconds", type=float, default=10.0, help="end-to-end run length")
+    b.add_argument("--frames", type=int, default=200, help="in-process inference runs")
+    b.add_argument("--json", action="store_true")
+
+
+def run(settings: Settings, args: argparse.Namespace) -> int:
+    from lab.bench.live import run_bench
+
+    return run_bench(settings, args)
