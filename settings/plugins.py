@@ -33,13 +33,18 @@ def table_name(plugin_name: str) -> str:
     return plugin_name.replace("-", "_")
 
 
-def registry(*plugins: type[P]) -> dict[str, type[P]]:
-    """Plug-ins by their own `name`: the registration line lists the class, never the name."""
+def registry(*plugins: type[P], aliases: Mapping[str, type[P]] | None = None) -> dict[str, type[P]]:
+    """Plug-ins by their own `name`: the registration line lists the class, never the name.
+    `aliases` host a registered plug-in under a second name."""
     out: dict[str, type[P]] = {}
     for plugin in plugins:
         if plugin.name in out:
             raise ValueError(f"two plug-ins are named {plugin.name!r}")
         out[plugin.name] = plugin
+    for alias, plugin in (aliases or {}).items():
+        if alias in out or plugin not in out.values():
+            raise ValueError(f"alias {alias!r} is taken or names an unregistered plug-in")
+        out[alias] = plugin
     return out
 
 
@@ -94,7 +99,7 @@ def describe(exc: ValidationError, prefix: str = "") -> str:
         loc = ".".join(str(p) for p in err.get("loc", ()))
         if prefix:
             loc = f"{prefix}.{loc}" if loc else prefix
-        detail = err.get("msg", "")
+        detail = err.get("msg", "").removeprefix("Value error, ")
         if err.get("type") == "extra_forbidden":
             detail = "unknown setting (check the spelling)"
         lines.append(f"  {loc}: {detail} (got {err.get('input')!r})"[:300])

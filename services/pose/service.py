@@ -15,7 +15,7 @@ from schemas import keys
 from schemas.camera import Frame
 from schemas.pose import People2D
 from schemas.sim import SimTruth
-from services.pose.backends import BackendError, make_backend
+from services.pose.backends import BackendError, check_pose_settings, make_backend
 from services.pose.tracker import Tracker
 from services.runtime.bridge import Policy
 from services.runtime.images import ImageError, color_array
@@ -32,6 +32,7 @@ TRUTH_WAIT_S = 0.25
 async def main(node: Node) -> None:
     s = node.settings
     cam = s.camera.id
+    check_pose_settings(s)  # a bad [pose.<backend>] table stops with exit 2, naming the field
     try:
         # Loading a model takes a moment: keep the loop (status, liveliness) responsive.
         backend = await asyncio.to_thread(make_backend, s)

@@ -15,6 +15,7 @@ from typing import ClassVar
 from schemas.action import Candidate, SelectionGoal, SelectionResult
 from schemas.base import WORKPLANE_FRAME, Point3
 from schemas.interaction import Transcript
+from settings.base import Section
 from settings.snap import SnapSettings
 
 
@@ -93,10 +94,17 @@ class Strategy(ABC):
 
     name: ClassVar[str]
     needs: ClassVar[frozenset[str]]  # of "points", "objects", "transcripts"
+    #: Its own `[snap.<name>]` table, declared beside the strategy (None: it has none).
+    settings_class: ClassVar[type[Section] | None] = None
 
     def __init__(self, goal: SelectionGoal, settings: SnapSettings) -> None:
         self.goal = goal
         self.settings = settings
+        cls = type(self).settings_class
+        #: The strategy's own table, validated (None when it declares none).
+        self.own: Section | None = (
+            settings.plugin_settings(type(self), cls) if cls is not None else None
+        )
 
     @abstractmethod
     def decide(self, evidence: Evidence) -> Decision:

@@ -22,9 +22,9 @@ from services.runtime.node import Node
 from services.snap.base import Evidence, Failed, Selected, Strategy, TargetObject, Waiting
 from services.snap.detections import DetectionStore
 from services.snap.evidence import PointHistory, TranscriptHistory
-from services.snap.registry import STRATEGIES
+from services.snap.registry import STRATEGIES, check_snap_settings
 from services.speech.gate import TranscriptGate
-from settings import Settings, SettingsError
+from settings import Settings
 
 log = logging.getLogger(__name__)
 
@@ -158,11 +158,7 @@ def _point_key(s: Settings, hand: Hand) -> str:
 
 async def main(node: Node) -> None:
     s = node.settings
-    unknown = [n for n in s.snap.strategies if n not in STRATEGIES]
-    if unknown:
-        raise SettingsError(
-            f"snap.strategies: unknown {unknown}; choose from {', '.join(sorted(STRATEGIES))}"
-        )
+    check_snap_settings(s)
     world = World(s)
     servers: list[ActionServer[SelectionGoal, SelectionResult, SelectionFeedback]] = []
     for name in s.snap.strategies:

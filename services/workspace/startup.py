@@ -4,7 +4,7 @@ simulated cell's).
 
 A file that is set but unusable is refused with the reason and the next source is used. With
 neither file nor corners the service waits for a published Workspace of its camera, saying
-every `WAIT_LOG_S` what it waits for and how to give it one.
+every `WAIT_LOG_S` (first after `FIRST_LOG_S`) what it waits for and how to give it one.
 """
 
 from __future__ import annotations
@@ -25,8 +25,10 @@ from settings import Settings
 
 log = logging.getLogger(__name__)
 
-#: How often to ask the network for a workspace while none has come, and to say so.
+#: How often to ask the network for a workspace while none has come; when to say so first,
+#: and how often after that.
 QUERY_EVERY_S = 1.0
+FIRST_LOG_S = 3.0
 WAIT_LOG_S = 10.0
 HINT = (
     "run `deixis calibrate aruco` or `deixis calibrate web` and set workspace.file, or set "
@@ -85,7 +87,7 @@ async def published_workspace(node: Node, camera_id: str) -> WorkspaceModel:
 
     listener = asyncio.create_task(first_published())
     started = time.monotonic()
-    next_log = WAIT_LOG_S
+    next_log = FIRST_LOG_S
     try:
         while True:
             answer = await node.get_message(key, Workspace, timeout_s=QUERY_EVERY_S)
