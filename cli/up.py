@@ -16,6 +16,7 @@ import time
 from collections import defaultdict
 from typing import Any
 
+import numpy as np
 import zenoh
 
 from cli.task_judge import TaskJudge, watch_tasks
@@ -24,6 +25,7 @@ from schemas import keys
 from schemas.jsonview import dumps
 from schemas.keys import Hand
 from schemas.pointer import PointedPoint
+from schemas.pose import People2D
 from schemas.sim import SimTruth
 from schemas.workspace import Workspace
 from services.launch import LocalCell
@@ -32,6 +34,35 @@ from services.runtime.node import Node
 from settings import Settings
 
 log = logging.getLogger("deixis.up")
+
+
+class PoseSummary:
+    """What the pose service put out, as `up --json` reports it: which backend, how many frames,
+    the median number of persons per frame, and the inference time per frame."""
+
+    def __init__(self, configured: str) -> None:
+        self.backends: defaultdict[str, int] = defaultdict(int)
+        self.configured = configured
+        self.persons: list[int] = []
+        self.inference_ms: list[float] = []
+
+    def add(self, people: People2D) -> None:
+        self.backends[people.backend] += 1
+        self.persons.append(len(people.people))
+        self.inference_ms.append(people.inference_ms)
+
+    def summary(self) -> dict[str, Any]:
+        backend = max(self.backends, key=self.backends.__getitem__, default=self.configured)
+        ms = np.array(self.inference_ms, dtype=float)
+        return {
+            "backend": backend,
+            "frames": len(self.persons),
+            "persons_median": float(np.median(self.persons)) if self.persons else None,
+            "inference_ms": {
+                "median": float(np.median(ms)) if ms.size else None,
+                "p99": float(np.percentile(ms, 99)) if ms.size else None,
+            },
+        }
 
 
 class UpRun:
@@ -52,6 +83,7 @@ class UpRun:
             else {}
         )
         self.tasks = TaskJudge(settings.sim)
+        self.pose = PoseSummary(settings.pose.backend)
         self.latest: dict[str, tuple[float, PointedPoint]] = {}
         self.last_truth: SimTruth | None = None
         self.started = time.monotonic()
@@ -70,6 +102,7 @@ class UpRun:
         tasks = [
             asyncio.create_task(self._watch_truth(node)),
             asyncio.create_task(watch_tasks(node, self.tasks)),
+            asyncio.create_task(self._watch_people(node)),
         ] + [
             asyncio.create_task(self._watch_points(node, key))
             for key in keys.pointer_hands(s.cell, s.camera.id)
@@ -135,6 +168,11 @@ class UpRun:
         async for item in node.subscribe(key, PointedPoint, Policy.FIFO, maxsize=4096):
             self.mode_errors[mode].add_point(item.msg)
 
+    async def _watch_people(self, node: Node) -> None:
+        key = keys.pose_people(self.settings.cell, self.settings.camera.id)
+        async for item in node.subscribe(key, People2D, Policy.FIFO, maxsize=4096):
+            self.pose.add(item.msg)
+
     async def _watch_truth(self, node: Node) -> None:
         key = keys.sim_truth(self.settings.cell, self.settings.camera.id)
         async for item in node.subscribe(key, SimTruth, Policy.FIFO, maxsize=4096):
@@ -181,6 +219,7 @@ class UpRun:
                 else {}
             ),
             "workspace": self.workspace,
+            "pose": self.pose.summary(),
             "tasks": self.tasks.summary(),
             "seconds": round(time.monotonic() - self.started, 2),
         }
