@@ -38,13 +38,12 @@ from lab.evaluate.accuracy import (
     results,
     script_steps,
 )
-from lab.evaluate.cell import MODES, EvalCell
+from lab.evaluate.cell import MODES, EvalCell, point_keys, pump_points
 from lab.evaluate.correction_analysis import corrected_loo, fit_correction
 from lab.evaluate.errors import EvaluationError, ProtocolError
 from lab.evaluate.report import dumps, out_dir, write_json, write_markdown
 from lab.evaluate.toml_literal import override
 from schemas import keys
-from schemas.pointer import PointedPoint
 from schemas.sim import SimTruth
 from schemas.status import ServiceStatus
 from services.pointer.correction import CorrectionError
@@ -174,19 +173,6 @@ async def start_camera(cell: EvalCell, node: Node, stop: asyncio.Event) -> None:
     await wait_running(node, ["pose", "pointer"], STARTUP_S, cell.crashed, stop)
     if not stop.is_set():
         await cell.cell.start_instance("camera", "camera")
-
-
-def point_keys(settings: Settings, sides: Sequence[Hand]) -> list[str]:
-    return [
-        keys.pointer_hand_mode(settings.cell, settings.camera.id, side, mode)
-        for side in sides
-        for mode in MODES
-    ]
-
-
-async def pump_points(node: Node, key: str, sink: Callable[[PointedPoint], None]) -> None:
-    async for item in node.subscribe(key, PointedPoint, Policy.FIFO, maxsize=8192):
-        sink(item.msg)
 
 
 async def _collect_sim(

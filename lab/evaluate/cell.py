@@ -8,11 +8,14 @@ compares both algorithms on identical frames and keypoints.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from lab.evaluate.toml_literal import override
 from schemas import keys
+from schemas.base import Hand
+from schemas.pointer import PointedPoint
 from services.launch import LocalCell
+from services.runtime.bridge import Policy
 from services.runtime.node import Node
 from settings import Settings, load_settings
 
@@ -83,3 +86,16 @@ class EvalCell:
             self.node = None
         self.cell.close_hub()
         return self.cell.all_exited_cleanly()
+
+
+def point_keys(settings: Settings, sides: Sequence[Hand]) -> list[str]:
+    return [
+        keys.pointer_hand_mode(settings.cell, settings.camera.id, side, mode)
+        for side in sides
+        for mode in MODES
+    ]
+
+
+async def pump_points(node: Node, key: str, sink: Callable[[PointedPoint], None]) -> None:
+    async for item in node.subscribe(key, PointedPoint, Policy.FIFO, maxsize=8192):
+        sink(item.msg)

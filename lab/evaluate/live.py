@@ -30,6 +30,7 @@ from lab.evaluate.accuracy import (
     first_n,
     sample_of,
 )
+from lab.evaluate.cell import point_keys, pump_points
 from lab.evaluate.errors import EvaluationError
 from schemas.pointer import PointedPoint
 from services.runtime.node import Node
@@ -182,7 +183,6 @@ async def collect_live(
     modes: Sequence[str] = ("deixis", "reference"),
 ) -> LiveResult:
     """Measure the targets, then prompt gesture by gesture; `timeout_s` bounds each wait."""
-    from lab.evaluate.accuracy_cmd import point_keys, pump_points
     from lab.evaluate.target_truth import measure_targets, stderr_progress
 
     names = list(dict.fromkeys(g.target for g in gestures))
