@@ -206,27 +206,33 @@ class Pointer:
 async def main(node: Node) -> None:
     s = node.settings
     cam = s.camera.id
-    pointer = Pointer(s, await initial_workspace(node))
     frame_key = keys.camera_frame(s.cell, cam)
     frames: SeqRing[_FrameDecoded] = SeqRing(s.pointer.frame_ring)
     hand_pubs = {h: node.publisher(keys.pointer_hand(s.cell, cam, h)) for h in s.pointer.hands}
     mode_pubs = {
         (m, h): node.publisher(keys.pointer_hand_mode(s.cell, cam, h, m))
-        for m in pointer.modes
+        for m in s.pointer.modes
         for h in s.pointer.hands
     }
     projection_pub = node.publisher(keys.pointer_projection(s.cell, cam))
-    live = LiveWorkspace(
-        node, pointer.workspace, s.workspace.file, s.workspace.watch_s, pointer.set_workspace
-    )
-    workspace_task = asyncio.create_task(live.run())
+    # Inputs first: waiting for a workspace is waiting for input, as waiting for frames is, so
+    # the service is up (and counts bad input) while it waits; the status says which it has.
     collector = asyncio.create_task(_collect_frames(node, frame_key, cam, frames))
     people_sub = node.subscribe(keys.pose_people(s.cell, cam), People2D, Policy.LATEST)
+    workspace_task: asyncio.Task[None] | None = None
     work_ms = Window()
     rate = RateMeter()
     last_projection = 0.0
     period = 1.0 / s.pointer.projection_fps if s.pointer.projection_fps > 0 else None
     try:
+        node.ready()
+        node.metrics.update(workspace=0.0)
+        pointer = Pointer(s, await initial_workspace(node))
+        node.metrics.update(workspace=1.0)
+        live = LiveWorkspace(
+            node, pointer.workspace, s.workspace.file, s.workspace.watch_s, pointer.set_workspace
+        )
+        workspace_task = asyncio.create_task(live.run())
         async for item in people_sub:
             people = item.msg
             if people.camera_id != cam:
@@ -264,7 +270,8 @@ async def main(node: Node) -> None:
                 _publish_projection(pointer, decoded, projection_pub, s.pointer.projection_quality)
     finally:
         collector.cancel()
-        workspace_task.cancel()
+        if workspace_task is not None:
+            workspace_task.cancel()
 
 
 def _publish_projection(

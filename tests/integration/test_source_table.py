@@ -82,13 +82,15 @@ def test_a_pointer_with_no_table_anywhere_waits_says_why_then_takes_a_published_
     try:
         assert wait_until(lambda: bool(statuses), 30), "the pointer published no status"
         time.sleep(FIRST_LOG_S + 1.0)  # long enough to say what it waits for
-        assert statuses[-1].state != "running"
+        # Up and counting input, but with no table to point on.
+        assert statuses[-1].state == "running"
+        assert statuses[-1].metrics.get("workspace") == 0.0
         table = WorkspaceModel.from_corners("cam0", TRUE_CORNERS, "aruco").to_message()
         payload, encoding = encode(table)
 
         def offered() -> bool:
             session.put(keys.workspace(CELL), payload, encoding=zenoh.Encoding(encoding))
-            return bool(statuses) and statuses[-1].state == "running"
+            return statuses[-1].metrics.get("workspace") == 1.0
 
         assert wait_until(offered, 20, interval=0.5), "the pointer never started"
         (served,) = _answers(session)
