@@ -22,8 +22,8 @@ import zenoh
 from cli.task_judge import TaskJudge, watch_tasks
 from cli.truth_errors import TruthErrors
 from schemas import keys
+from schemas.base import Hand
 from schemas.jsonview import dumps
-from schemas.keys import Hand
 from schemas.pointer import PointedPoint
 from schemas.pose import People2D
 from schemas.sim import SimTruth

@@ -18,10 +18,15 @@ from settings.base import Section, SettingsError
 S = TypeVar("S", bound=Section)
 
 
-class Plugin(Protocol):
-    """What a registry entry offers: its name and, optionally, the class of its own table."""
+class Named(Protocol):
+    """A plug-in as far as its table goes: its name (the table is `table_name(name)`)."""
 
     name: ClassVar[str]
+
+
+class Plugin(Named, Protocol):
+    """What a registry entry offers: its name and, optionally, the class of its own table."""
+
     settings_class: ClassVar[type[Section] | None]
 
 
@@ -68,7 +73,7 @@ class PluginSection(Section):
     def plugin_tables(self) -> dict[str, dict[str, Any]]:
         return {k: dict(v) for k, v in (self.model_extra or {}).items()}
 
-    def plugin_settings(self, plugin: type[Plugin], cls: type[S]) -> S:
+    def plugin_settings(self, plugin: type[Named], cls: type[S]) -> S:
         """The plug-in's table validated by its class; defaults when the file has none."""
         where = f"{self.section_name}.{table_name(plugin.name)}"
         raw = self.plugin_tables().get(table_name(plugin.name), {})

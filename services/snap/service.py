@@ -12,8 +12,8 @@ import time
 
 from schemas import keys
 from schemas.action import SelectionFeedback, SelectionGoal, SelectionResult
+from schemas.base import Hand
 from schemas.interaction import Detections, Transcript
-from schemas.keys import Hand
 from schemas.pointer import PointedPoint
 from services.runtime.actions import ActionServer, GoalAborted, ServerGoal
 from services.runtime.actions.server import Handler
