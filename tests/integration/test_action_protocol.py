@@ -23,7 +23,7 @@ from schemas.action import (
 from schemas.codec import decode
 from services.runtime.actions import ActionClient, ActionServer, GoalAborted, ServerGoal
 from services.runtime.node import Node
-from tests.conftest import Net
+from tests.helpers.net import Net
 
 pytestmark = pytest.mark.integration
 

@@ -2,7 +2,7 @@
 
 Processes (one set for the module): snap hosting the speech strategies and gesture-place,
 a second snap hosting gesture-pick alone (so it can be killed mid-goal), the orchestrator.
-The test process plays camera + pose + pointer + detector (tests/integration/cellfeed.py).
+The test process plays camera + pose + pointer + detector (tests/helpers/cellfeed.py).
 """
 
 from __future__ import annotations
@@ -32,8 +32,10 @@ from schemas.status import ServiceStatus
 from services.runtime.actions import ActionClient
 from services.runtime.node import Node
 from services.runtime.session import open_hub
-from tests.conftest import ROOT, Net, deixis_cmd, free_port
-from tests.integration.cellfeed import CELL, FakeCell
+from tests.helpers.cellfeed import CELL, FakeCell
+from tests.helpers.net import Net, free_port
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import deixis_cmd
 
 pytestmark = pytest.mark.integration
 

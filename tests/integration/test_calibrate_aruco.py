@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from services.calibrate.reference_csv import HEADER
-from tests.conftest import Net, last_json_line, run_deixis, start_deixis, stop_deixis
+from tests.helpers.net import Net
+from tests.helpers.processes import last_json_line, run_deixis, start_deixis, stop_deixis
 
 pytestmark = pytest.mark.integration
 

@@ -18,7 +18,8 @@ from numpy.typing import NDArray
 
 from services.sim import SimConfig
 from services.sim.scene import board_corners_camera, intrinsics_for, project
-from tests.conftest import Net, last_json_line, start_deixis, stop_deixis
+from tests.helpers.net import Net
+from tests.helpers.processes import last_json_line, start_deixis, stop_deixis
 
 pytestmark = pytest.mark.integration
 

@@ -19,7 +19,8 @@ import yaml
 
 from services.registry import SERVICES
 from settings import DEFAULT_CELL_FILE, load_settings
-from tests.conftest import ROOT, run_deixis
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import run_deixis
 
 COMPOSE = ROOT / "deploy" / "docker-compose.yml"
 DEIXIS_SERVICES = ("camera", "pose", "pointer", "snap", "orchestrator")

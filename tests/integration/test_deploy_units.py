@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from services.registry import SERVICES
-from tests.conftest import ROOT, run_deixis
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import run_deixis
 
 pytestmark = pytest.mark.integration
 

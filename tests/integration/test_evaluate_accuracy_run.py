@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from services.pointer.correction import load_correction
-from tests.conftest import Net, last_json_line, run_deixis
+from tests.helpers.net import Net
+from tests.helpers.processes import last_json_line, run_deixis
 
 pytestmark = pytest.mark.integration
 

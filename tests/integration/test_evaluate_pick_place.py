@@ -9,7 +9,8 @@ from typing import Any
 
 import pytest
 
-from tests.conftest import Net, last_json_line, run_deixis
+from tests.helpers.net import Net
+from tests.helpers.processes import last_json_line, run_deixis
 
 pytestmark = pytest.mark.integration
 

@@ -9,7 +9,9 @@ import time
 
 import pytest
 
-from tests.conftest import ROOT, Net, deixis_cmd, free_port, last_json_line, run_deixis
+from tests.helpers.net import Net, free_port
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import deixis_cmd, last_json_line, run_deixis
 
 pytestmark = pytest.mark.integration
 

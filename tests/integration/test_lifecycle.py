@@ -7,7 +7,8 @@ import time
 
 import pytest
 
-from tests.conftest import Net, run_deixis, start_deixis
+from tests.helpers.net import Net
+from tests.helpers.processes import run_deixis, start_deixis
 
 pytestmark = pytest.mark.integration
 

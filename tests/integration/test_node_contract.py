@@ -10,7 +10,7 @@ import subprocess
 
 import pytest
 
-from tests.conftest import ROOT
+from tests.helpers.paths import ROOT
 
 NODE_DIR = ROOT / "tests" / "node"
 PACKAGES = ("@msgpack/msgpack", "ajv")

@@ -17,13 +17,8 @@ from schemas.codec import decode, encode
 from schemas.examples import example_messages
 from schemas.pointer import PointedPoint
 from schemas.status import ServiceStatus
-from tests.conftest import (
-    Net,
-    last_json_line,
-    run_deixis,
-    start_deixis,
-    wait_until,
-)
+from tests.helpers.net import Net
+from tests.helpers.processes import last_json_line, run_deixis, start_deixis, wait_until
 
 pytestmark = pytest.mark.integration
 

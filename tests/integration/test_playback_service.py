@@ -17,7 +17,9 @@ from schemas.camera import Frame
 from schemas.codec import decode
 from services.sim.cell import SimulatedCell
 from settings.sim import SimConfig
-from tests.conftest import ROOT, Net, deixis_cmd
+from tests.helpers.net import Net
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import deixis_cmd
 
 if os.environ.get("DEIXIS_REQUIRE_REALSENSE") != "1":
     pytest.importorskip("pyrealsense2", exc_type=ImportError)

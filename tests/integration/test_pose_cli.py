@@ -1,5 +1,5 @@
 """`deixis pose IMAGE` as a user runs it: the JSON shape of the issue, the HAND-LABELLED arm
-positions (tests/unit/pose_labels.py), the drawing, and clear refusals."""
+positions (tests/helpers/pose_labels.py), the drawing, and clear refusals."""
 
 from __future__ import annotations
 
@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from schemas.pose import COCO17
-from tests.conftest import last_json_line, run_deixis
-from tests.unit.pose_graphs import yolo_pose_graph
-from tests.unit.pose_labels import BASKETBALL1_LEFT, DATA, MESSI, Labels, tolerance
+from tests.helpers.paths import DATA
+from tests.helpers.pose_graphs import yolo_pose_graph
+from tests.helpers.pose_labels import BASKETBALL1_LEFT, MESSI, Labels, tolerance
+from tests.helpers.processes import last_json_line, run_deixis
 
 pytestmark = pytest.mark.integration
 

@@ -19,8 +19,10 @@ from schemas.camera import CameraInfo, Frame, Image
 from schemas.codec import decode, encode, packb
 from schemas.pose import People2D
 from schemas.status import ServiceStatus
-from tests.conftest import DATA, ROOT, Net, deixis_cmd, run_deixis, wait_until
-from tests.unit.pose_graphs import identity_graph
+from tests.helpers.net import Net
+from tests.helpers.paths import DATA, ROOT
+from tests.helpers.pose_graphs import identity_graph
+from tests.helpers.processes import deixis_cmd, run_deixis, wait_until
 
 pytestmark = pytest.mark.integration
 

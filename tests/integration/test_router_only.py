@@ -11,7 +11,9 @@ from collections.abc import Iterator
 import pytest
 
 from schemas import keys
-from tests.conftest import ROOT, deixis_cmd, free_port, last_json_line, run_deixis
+from tests.helpers.net import free_port
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import deixis_cmd, last_json_line, run_deixis
 
 pytestmark = pytest.mark.integration
 

@@ -18,7 +18,7 @@ from schemas.interaction import Say, Transcript
 from schemas.status import ServiceStatus
 from services.runtime.bridge import Policy
 from services.runtime.node import Node, QueryIn
-from tests.conftest import Net
+from tests.helpers.net import Net
 
 
 def say(text: str) -> Say:

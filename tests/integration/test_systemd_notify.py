@@ -19,7 +19,9 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import ROOT, Net, deixis_cmd, free_port, wait_until
+from tests.helpers.net import Net, free_port
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import deixis_cmd, wait_until
 
 pytestmark = pytest.mark.integration
 

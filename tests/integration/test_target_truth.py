@@ -12,7 +12,8 @@ from lab.evaluate.target_truth import TargetTruth, TargetTruthError, measure_tar
 from services.runtime.node import Node
 from services.sim.scene import targets_camera, targets_workplane
 from settings import Settings
-from tests.conftest import Net, run_deixis, start_deixis, stop_deixis
+from tests.helpers.net import Net
+from tests.helpers.processes import run_deixis, start_deixis, stop_deixis
 
 pytestmark = pytest.mark.integration
 

@@ -23,7 +23,9 @@ from services.sim import SimConfig, SimulatedCell
 from services.sim.scene import board_corners_camera
 from services.workspace.file import save_workspace
 from services.workspace.model import WorkspaceModel
-from tests.conftest import ROOT, Net, deixis_cmd, last_json_line, run_deixis, wait_until
+from tests.helpers.net import Net
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import deixis_cmd, last_json_line, run_deixis, wait_until
 
 pytestmark = pytest.mark.integration
 

@@ -14,7 +14,9 @@ import pytest
 import zenoh
 
 from schemas import keys
-from tests.conftest import ROOT, deixis_cmd, free_port, wait_until
+from tests.helpers.net import free_port
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import deixis_cmd, wait_until
 
 pytestmark = pytest.mark.integration
 

@@ -16,7 +16,7 @@ from services.calibrate.board_pdf import write_pdf
 from services.calibrate.board_png import pixels_per_metre, render_png, write_png
 from services.calibrate.markers import MarkerDetector
 from settings.board import BoardConfig
-from tests.conftest import run_deixis
+from tests.helpers.processes import run_deixis
 
 BOARD = BoardConfig()
 #: No DEIXIS_* variables: they would be read as settings (./run test sets DEIXIS_REQUIRE_*).

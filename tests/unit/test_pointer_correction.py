@@ -22,8 +22,7 @@ from services.pointer.correction import (
 from services.pointer.service import Pointer
 from services.workspace.model import WorkspaceModel
 from settings import SettingsError, load_settings
-from tests.unit.test_pointer_parts import CORNERS, _depth_with, _person
-from tests.unit.test_pointer_reference import _decoded
+from tests.helpers.pointer_scene import CORNERS, decoded_frame, depth_with, person_at
 
 TARGETS = np.array(
     [
@@ -148,7 +147,7 @@ def test_pointer_applies_the_correction_to_deixis_mode_only(tmp_path: Path) -> N
     shoulder = np.array([0.0, -0.2, 0.6])
     target = np.array([0.1, 0.1, 1.2 + 0.02])
     pts = {"right_shoulder": shoulder, "right_wrist": shoulder + 0.5 * (target - shoulder)}
-    depth, person = _depth_with(pts), _person(pts)
+    depth, person = depth_with(pts), person_at(pts)
     for seq in range(6):
         people = People2D(
             camera_id="cam0",
@@ -161,8 +160,8 @@ def test_pointer_applies_the_correction_to_deixis_mode_only(tmp_path: Path) -> N
             backend="simulated",
             inference_ms=1.0,
         )
-        got = {(m.mode, m.hand): m for m in pointer.process(people, _decoded(depth, seq))}
-        ref = {(m.mode, m.hand): m for m in plain.process(people, _decoded(depth, seq))}
+        got = {(m.mode, m.hand): m for m in pointer.process(people, decoded_frame(depth, seq))}
+        ref = {(m.mode, m.hand): m for m in plain.process(people, decoded_frame(depth, seq))}
     mine, base = got[("deixis", "right")], ref[("deixis", "right")]
     assert mine.filter == "moving_average+correction" and base.filter == "moving_average"
     assert mine.point_workplane is not None and base.point_workplane is not None

@@ -5,17 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from schemas.pose import BBox, Keypoint2D, Person2D
-from services.geometry import GeometryError, Intrinsics, project
+from services.geometry import GeometryError
 from services.pointer.locate import locate_hands
 from services.pointer.operator import OperatorSelector
 from services.pointer.smoothing import MovingAverage, OneEuro, Passthrough
 from services.workspace.model import WorkspaceModel
+from tests.helpers.pointer_scene import CORNERS, INTR, depth_with, person_at
 
 # A table 1.2 m below a camera looking straight down: the plane z = 1.2 in camera frame,
 # corners in the reference order as the camera sees them (lower-left first).
-CORNERS = np.array([[-0.4, 0.3, 1.2], [-0.4, -0.3, 1.2], [0.4, -0.3, 1.2], [0.4, 0.3, 1.2]])
-INTR = Intrinsics(width=640, height=480, fx=500.0, fy=500.0, ppx=320.0, ppy=240.0)
 
 
 def test_moving_average_needs_a_full_window_and_resets_after_misses() -> None:
@@ -61,30 +59,13 @@ def test_workspace_model_frame_polygon_and_containment() -> None:
         WorkspaceModel.from_corners("cam0", CORNERS[:2])
 
 
-def _depth_with(points: dict[str, np.ndarray], table_z: float = 1.2) -> np.ndarray:
-    depth = np.full((480, 640), int(table_z * 1000), np.uint16)
-    for p in points.values():
-        u, v = project(INTR, p)[0]
-        r, c = round(float(v)), round(float(u))
-        depth[r - 3 : r + 4, c - 3 : c + 4] = round(float(p[2]) * 1000)
-    return depth
-
-
-def _person(points: dict[str, np.ndarray], score: float = 0.9) -> Person2D:
-    kps = {}
-    for name, p in points.items():
-        u, v = project(INTR, p)[0]
-        kps[name] = Keypoint2D(u=float(u), v=float(v), score=score)
-    return Person2D(score=0.9, bbox=BBox(x0=0, y0=0, x1=640, y1=480), keypoints=kps)
-
-
 def test_locate_hits_the_table_where_the_ray_points() -> None:
     ws = WorkspaceModel.from_corners("cam0", CORNERS)
     shoulder = np.array([0.0, -0.2, 0.6])
     target = np.array([0.1, 0.1, 1.2])
     wrist = shoulder + 0.5 * (target - shoulder)
     pts = {"right_shoulder": shoulder, "right_wrist": wrist}
-    hits = locate_hands(_person(pts), ["right", "left"], _depth_with(pts), 0.001, INTR, ws, 0.3, 5)
+    hits = locate_hands(person_at(pts), ["right", "left"], depth_with(pts), 0.001, INTR, ws, 0.3, 5)
     assert hits["right"].reason == "ok"
     assert np.linalg.norm(hits["right"].point - target) < 0.01  # type: ignore[operator]
     assert hits["left"].reason.startswith("no_keypoint")
@@ -94,16 +75,16 @@ def test_locate_refuses_pointing_away_outside_low_score_and_no_depth() -> None:
     ws = WorkspaceModel.from_corners("cam0", CORNERS)
     shoulder = np.array([0.0, -0.2, 0.9])
     up = {"right_shoulder": shoulder, "right_wrist": shoulder + np.array([0.0, 0.0, -0.3])}
-    hit = locate_hands(_person(up), ["right"], _depth_with(up), 0.001, INTR, ws, 0.3, 5)["right"]
+    hit = locate_hands(person_at(up), ["right"], depth_with(up), 0.001, INTR, ws, 0.3, 5)["right"]
     assert hit.reason == "ray pointing_away" and hit.point is None
     far = {"right_shoulder": shoulder, "right_wrist": shoulder + np.array([0.3, 0.0, 0.1])}
-    hit = locate_hands(_person(far), ["right"], _depth_with(far), 0.001, INTR, ws, 0.3, 5)["right"]
+    hit = locate_hands(person_at(far), ["right"], depth_with(far), 0.001, INTR, ws, 0.3, 5)["right"]
     assert hit.reason == "outside workspace"
     pts = {"right_shoulder": shoulder, "right_wrist": shoulder + np.array([0.0, 0.1, 0.2])}
-    hit = locate_hands(_person(pts, 0.1), ["right"], _depth_with(pts), 0.001, INTR, ws, 0.3, 5)
+    hit = locate_hands(person_at(pts, 0.1), ["right"], depth_with(pts), 0.001, INTR, ws, 0.3, 5)
     assert hit["right"].reason.startswith("no_keypoint")
     empty = np.zeros((480, 640), np.uint16)
-    hit = locate_hands(_person(pts), ["right"], empty, 0.001, INTR, ws, 0.3, 5)["right"]
+    hit = locate_hands(person_at(pts), ["right"], empty, 0.001, INTR, ws, 0.3, 5)["right"]
     assert hit.reason.startswith("no_depth")
 
 
@@ -116,11 +97,11 @@ def test_operator_selector_prefers_nearest_and_sticks_to_its_track() -> None:
         "left_shoulder": np.array([0.2, -0.2, 2.0]),
         "right_shoulder": np.array([0.4, -0.2, 2.0]),
     }
-    depth = _depth_with(
+    depth = depth_with(
         {**{f"a{k}": v for k, v in near.items()}, **{f"b{k}": v for k, v in far.items()}}
     )
-    a = _person(near).model_copy(update={"track_id": 1})
-    b = _person(far).model_copy(update={"track_id": 2})
+    a = person_at(near).model_copy(update={"track_id": 1})
+    b = person_at(far).model_copy(update={"track_id": 2})
     sel = OperatorSelector("nearest")
     assert sel.choose([b, a], depth, 0.001, 0.3) is a
     assert sel.current_track == 1
@@ -146,7 +127,7 @@ def test_joint_depth_pushes_surface_points_back_to_the_joints() -> None:
         "right_shoulder": surface(shoulder, behind["shoulder"]),
         "right_wrist": surface(wrist, behind["wrist"]),
     }
-    depth, person = _depth_with(seen), _person(joints)
+    depth, person = depth_with(seen), person_at(joints)
     plain = locate_hands(person, ["right"], depth, 0.001, INTR, ws, 0.3, 5)["right"]
     pushed = locate_hands(person, ["right"], depth, 0.001, INTR, ws, 0.3, 5, behind)["right"]
     assert plain.point is not None and pushed.point is not None

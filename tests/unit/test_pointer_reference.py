@@ -7,7 +7,6 @@ import pyrealsense2 as rs
 import pytest
 
 from schemas import keys
-from schemas.camera import CameraInfo, Frame
 from schemas.pose import People2D
 from services.geometry import GeometryError
 from services.pointer.locate import locate_hands
@@ -16,11 +15,10 @@ from services.pointer.reference import (
     locate_hands_reference,
     raw_pixel_point,
 )
-from services.pointer.service import Pointer, _FrameDecoded
-from services.runtime.images import depth_image, rgb_image
+from services.pointer.service import Pointer
 from services.workspace.model import WorkspaceModel
 from settings import SettingsError, load_settings
-from tests.unit.test_pointer_parts import CORNERS, INTR, _depth_with, _person
+from tests.helpers.pointer_scene import CORNERS, INTR, decoded_frame, depth_with, person_at
 
 
 def _tilt(points: np.ndarray) -> np.ndarray:
@@ -60,7 +58,7 @@ def test_reference_hits_the_table_like_deixis_on_a_clean_ray() -> None:
     pts = {"right_shoulder": shoulder, "right_wrist": wrist}
     ref = ReferenceWorkspace.from_corners(TILTED)
     hits = locate_hands_reference(
-        _person(pts), ["right", "left"], _depth_with(pts), 0.001, INTR, ref, 0.8
+        person_at(pts), ["right", "left"], depth_with(pts), 0.001, INTR, ref, 0.8
     )
     assert hits["right"].reason == "ok"
     # The integer pixel shifts the joints by under a pixel: a few mm on the table.
@@ -74,15 +72,15 @@ def test_reference_keeps_its_defects_where_deixis_refuses() -> None:
     # Pointing up, away from the table: no t > 0 check, so the line "hits" it behind.
     shoulder = np.array([0.05, 0.0, 0.9])
     away = {"right_shoulder": shoulder, "right_wrist": shoulder + np.array([0.02, 0.02, -0.3])}
-    depth = _depth_with(away)
-    mine = locate_hands(_person(away), ["right"], depth, 0.001, INTR, ws, 0.3, 5)["right"]
-    theirs = locate_hands_reference(_person(away), ["right"], depth, 0.001, INTR, ref, 0.8)
+    depth = depth_with(away)
+    mine = locate_hands(person_at(away), ["right"], depth, 0.001, INTR, ws, 0.3, 5)["right"]
+    theirs = locate_hands_reference(person_at(away), ["right"], depth, 0.001, INTR, ref, 0.8)
     assert mine.reason == "ray pointing_away"
     assert theirs["right"].reason == "ok"
     # Below its 0.8 confidence the reference ignores a keypoint deixis (0.3) would use.
     pts = {"right_shoulder": np.array([0.0, -0.2, 0.6]), "right_wrist": np.array([0.05, 0, 0.9])}
     low = locate_hands_reference(
-        _person(pts, 0.7), ["right"], _depth_with(pts), 0.001, INTR, ref, 0.8
+        person_at(pts, 0.7), ["right"], depth_with(pts), 0.001, INTR, ref, 0.8
     )
     assert low["right"].reason.startswith("no_keypoint")
 
@@ -99,16 +97,16 @@ def test_reference_box_is_wider_than_a_turned_board() -> None:
     shoulder = np.array([0.0, 0.0, 0.6])
     target = _tilt(np.array([0.22, 0.22, 1.2]))  # in the box's corner, off the turned board
     pts = {"right_shoulder": shoulder, "right_wrist": shoulder + 0.5 * (target - shoulder)}
-    depth = _depth_with(pts)
-    mine = locate_hands(_person(pts), ["right"], depth, 0.001, INTR, ws, 0.3, 5)["right"]
-    theirs = locate_hands_reference(_person(pts), ["right"], depth, 0.001, INTR, ref, 0.8)
+    depth = depth_with(pts)
+    mine = locate_hands(person_at(pts), ["right"], depth, 0.001, INTR, ws, 0.3, 5)["right"]
+    theirs = locate_hands_reference(person_at(pts), ["right"], depth, 0.001, INTR, ref, 0.8)
     assert mine.reason == "outside workspace"
     assert theirs["right"].reason == "ok"
     # A level board: the strict box has no z extent and holds nothing, as in the reference.
     level = ReferenceWorkspace.from_corners(CORNERS)
     flat = {"right_shoulder": shoulder, "right_wrist": np.array([0.05, 0.05, 0.9])}
     hit = locate_hands_reference(
-        _person(flat), ["right"], _depth_with(flat), 0.001, INTR, level, 0.8
+        person_at(flat), ["right"], depth_with(flat), 0.001, INTR, level, 0.8
     )
     assert hit["right"].reason == "outside workspace box"
 
@@ -118,37 +116,14 @@ def test_reference_needs_four_corners() -> None:
         ReferenceWorkspace.from_corners(CORNERS[:3])
 
 
-def _decoded(depth: np.ndarray, seq: int) -> _FrameDecoded:
-    info = CameraInfo(
-        camera_id="cam0",
-        width=640,
-        height=480,
-        fx=500,
-        fy=500,
-        ppx=320,
-        ppy=240,
-        depth_scale=0.001,
-        fps=30,
-    )
-    frame = Frame(
-        camera_id="cam0",
-        seq=seq,
-        stamp=100.0 + seq / 30,
-        info=info,
-        color=rgb_image(np.zeros((480, 640, 3), np.uint8)),
-        depth=depth_image(depth),
-    )
-    return _FrameDecoded(frame, depth, INTR)
-
-
 def test_pointer_runs_every_mode_on_the_same_frame() -> None:
     settings = load_settings(overrides=['pointer.modes=["deixis", "reference"]'])
     pointer = Pointer(settings, WorkspaceModel.from_corners("cam0", TILTED))
     shoulder = np.array([0.0, -0.2, 0.6])
     target = _tilt(np.array([0.1, 0.1, 1.2]))
     pts = {"right_shoulder": shoulder, "right_wrist": shoulder + 0.5 * (target - shoulder)}
-    depth = _depth_with(pts)
-    person = _person(pts)
+    depth = depth_with(pts)
+    person = person_at(pts)
     out = []
     for seq in range(6):
         people = People2D(
@@ -162,7 +137,7 @@ def test_pointer_runs_every_mode_on_the_same_frame() -> None:
             backend="simulated",
             inference_ms=1.0,
         )
-        out = pointer.process(people, _decoded(depth, seq))
+        out = pointer.process(people, decoded_frame(depth, seq))
     assert [(m.mode, m.hand) for m in out] == [
         ("deixis", "left"),
         ("deixis", "right"),

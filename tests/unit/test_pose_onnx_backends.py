@@ -17,7 +17,7 @@ from services.pose.backends.rtmpose import RtmPoseBackend
 from services.pose.backends.yolo_pose import YoloPoseBackend
 from settings import load_settings
 from settings.pose import PoseSettings
-from tests.unit.pose_graphs import identity_graph, rtmpose_graph, yolo_pose_graph
+from tests.helpers.pose_graphs import identity_graph, rtmpose_graph, yolo_pose_graph
 
 
 def pose_settings(**kw: object) -> PoseSettings:

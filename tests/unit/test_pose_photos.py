@@ -1,5 +1,5 @@
 """The bundled MoveNet on real photos: people found, arm keypoints near the HAND-LABELLED
-positions in tests/unit/pose_labels.py (see there for how they were labelled and the tolerances)."""
+positions in tests/helpers/pose_labels.py (see there for how they were labelled and the tolerances)."""
 
 from __future__ import annotations
 
@@ -14,11 +14,11 @@ from numpy.typing import NDArray
 from schemas.pose import Person2D
 from services.pose.backends.movenet import MoveNetBackend
 from settings.pose import PoseSettings
-from tests.unit.pose_labels import (
+from tests.helpers.paths import DATA
+from tests.helpers.pose_labels import (
     BASKETBALL1_LEFT,
     BASKETBALL2_LEFT,
     BASKETBALL_RIGHT_BOX,
-    DATA,
     MESSI,
     VTEST_BOXES,
     Labels,

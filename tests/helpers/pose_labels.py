@@ -14,10 +14,6 @@ wrong letterbox undo fails.
 
 from __future__ import annotations
 
-from pathlib import Path
-
-DATA = Path(__file__).resolve().parents[1] / "data"
-
 TOLERANCE_PX = {"shoulder": 20.0, "wrist": 20.0, "elbow": 25.0}
 
 Labels = dict[str, tuple[float, float]]

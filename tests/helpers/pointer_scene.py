@@ -1,0 +1,58 @@
+"""A pointing scene for the pointer's tests: a flat table 1.2 m in front of a 640x480 camera, the
+depth image and the 2D person that a set of 3D joints make, and a decoded frame around a depth."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from schemas.camera import CameraInfo, Frame
+from schemas.pose import BBox, Keypoint2D, Person2D
+from services.geometry import Intrinsics, project
+from services.pointer.service import _FrameDecoded
+from services.runtime.images import depth_image, rgb_image
+
+CORNERS = np.array([[-0.4, 0.3, 1.2], [-0.4, -0.3, 1.2], [0.4, -0.3, 1.2], [0.4, 0.3, 1.2]])
+INTR = Intrinsics(width=640, height=480, fx=500.0, fy=500.0, ppx=320.0, ppy=240.0)
+
+
+def depth_with(points: dict[str, np.ndarray], table_z: float = 1.2) -> np.ndarray:
+    """The table's depth with a 7x7 patch at each joint's depth (what RealSense sees of an arm)."""
+    depth = np.full((480, 640), int(table_z * 1000), np.uint16)
+    for p in points.values():
+        u, v = project(INTR, p)[0]
+        r, c = round(float(v)), round(float(u))
+        depth[r - 3 : r + 4, c - 3 : c + 4] = round(float(p[2]) * 1000)
+    return depth
+
+
+def person_at(points: dict[str, np.ndarray], score: float = 0.9) -> Person2D:
+    """The person whose keypoints are these 3D joints projected into the camera."""
+    kps = {}
+    for name, p in points.items():
+        u, v = project(INTR, p)[0]
+        kps[name] = Keypoint2D(u=float(u), v=float(v), score=score)
+    return Person2D(score=0.9, bbox=BBox(x0=0, y0=0, x1=640, y1=480), keypoints=kps)
+
+
+def decoded_frame(depth: np.ndarray, seq: int) -> _FrameDecoded:
+    """Frame `seq` of a 30 fps camera with a black image and this depth, as the pointer decodes it."""
+    info = CameraInfo(
+        camera_id="cam0",
+        width=640,
+        height=480,
+        fx=500,
+        fy=500,
+        ppx=320,
+        ppy=240,
+        depth_scale=0.001,
+        fps=30,
+    )
+    frame = Frame(
+        camera_id="cam0",
+        seq=seq,
+        stamp=100.0 + seq / 30,
+        info=info,
+        color=rgb_image(np.zeros((480, 640, 3), np.uint8)),
+        depth=depth_image(depth),
+    )
+    return _FrameDecoded(frame, depth, INTR)
