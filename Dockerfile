@@ -18,11 +18,14 @@ RUN apt-get update \
     && rm -rf /var/lib/apt/lists/*
 
 # Installed as a package (not editable), then the sources go: the image holds site-packages.
+# The product only: no lab/ and no lab extra (`deixis evaluate` and `bench` say so and exit 2).
 # The bundled MoveNet model ships inside the package; the build fails if it did not. The demo
 # cell (the simulated cell) becomes /etc/deixis/cell.toml; mount your own over it.
 COPY pyproject.toml README.md /tmp/deixis/
 COPY schemas /tmp/deixis/schemas
+COPY settings /tmp/deixis/settings
 COPY services /tmp/deixis/services
+COPY cli /tmp/deixis/cli
 RUN pip install "/tmp/deixis${EXTRAS:+[$EXTRAS]}" \
     && mkdir -p /etc/deixis \
     && cp /tmp/deixis/settings/cells/default.toml /etc/deixis/cell.toml \

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from cli.args import add_settings_args, count, count_or_zero, positive
+from cli.lab_extra import missing_lab
 from settings import Settings
 
 SETTINGS_ON_SUBCOMMANDS = True
@@ -65,6 +66,8 @@ def register(p: argparse.ArgumentParser) -> None:
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:
+    if missing_lab("deixis bench"):
+        return 2
     from lab.bench.live import run_bench
 
     return run_bench(settings, args)

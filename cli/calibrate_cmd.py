@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 
 from cli.args import add_settings_args
+from cli.lab_extra import missing_lab
 from settings import Settings
 
 SETTINGS_ON_SUBCOMMANDS = True
@@ -37,6 +38,8 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
         from services.calibrate.aruco_cmd import run_calibrate_aruco
 
         return run_calibrate_aruco(settings, args)
+    if missing_lab("deixis calibrate web"):
+        return 2
     from lab.calibrate_web.server import run_calibrate_web
 
     return run_calibrate_web(settings, args)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from cli.args import add_settings_args
+from cli.lab_extra import missing_lab
 from settings import Settings
 
 SETTINGS_ON_SUBCOMMANDS = True
@@ -67,6 +68,8 @@ def register(p: argparse.ArgumentParser) -> None:
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:
+    if missing_lab("deixis evaluate"):
+        return 2
     from lab.evaluate.command import run_evaluate
 
     return run_evaluate(settings, args)
