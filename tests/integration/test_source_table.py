@@ -19,7 +19,8 @@ from services.sim import SimConfig
 from services.sim.scene import board_corners_camera
 from services.workspace.model import WorkspaceModel
 from services.workspace.startup import FIRST_LOG_S
-from tests.conftest import Net, start_deixis, stop_deixis, wait_until
+from tests.helpers.net import Net
+from tests.helpers.processes import start_deixis, stop_deixis, wait_until
 
 pytestmark = pytest.mark.integration
 
