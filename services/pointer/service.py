@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from schemas import keys
-from schemas.base import WORKPLANE_FRAME, Point3, camera_frame
+from schemas.base import WORKPLANE_FRAME, Hand, Point3, camera_frame
 from schemas.camera import Frame
 from schemas.pointer import PointedPoint
 from schemas.pose import People2D, Person2D
@@ -25,7 +25,7 @@ from services.pointer.smoothing import MovingAverage, OneEuro, Passthrough, Poin
 from services.runtime.bridge import Policy
 from services.runtime.images import ImageError, color_array, depth_array, encode_jpeg
 from services.runtime.meters import RateMeter, Window
-from services.runtime.node import Node
+from services.runtime.node import Node, Publisher
 from services.runtime.pairing import SeqRing
 from services.workspace.live import LiveWorkspace
 from services.workspace.model import WorkspaceModel
@@ -209,7 +209,7 @@ async def main(node: Node) -> None:
     frame_key = keys.camera_frame(s.cell, cam)
     frames: SeqRing[_FrameDecoded] = SeqRing(s.pointer.frame_ring)
     hand_pubs = {h: node.publisher(keys.pointer_hand(s.cell, cam, h)) for h in s.pointer.hands}
-    mode_pubs = {
+    mode_pubs: dict[tuple[str, Hand], Publisher] = {
         (m, h): node.publisher(keys.pointer_hand_mode(s.cell, cam, h, m))
         for m in s.pointer.modes
         for h in s.pointer.hands
