@@ -24,7 +24,7 @@ def log_name(args: argparse.Namespace) -> str:
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:
-    from services.registry import SERVICES, service_body
+    from services.registry import SERVICES, service_body, service_manifest
     from services.runtime.lifecycle import run as run_service
 
     if args.service not in SERVICES:
@@ -40,4 +40,4 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"deixis: --name: {exc}", file=sys.stderr)
         return 2
-    return run_service(name, settings, service_body(args.service))
+    return run_service(name, settings, service_body(args.service), service_manifest(args.service))

@@ -1,5 +1,6 @@
 """`deixis schema`: write (or check) the JSON Schema files and golden payloads other languages
-build on."""
+build on, and what the service manifests give: `schemas/manifest.json`, the key tables of the
+service READMEs and the router's access control (`deploy/zenoh/acl/router.json5`)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+from cli import manifests
 from schemas.export import (
     EXAMPLES_DIR,
     JSON_DIR,
@@ -41,13 +43,28 @@ def stale_examples(directory: Path = EXAMPLES_DIR) -> list[str]:
 
 
 def run_schema(out: str | None, check: bool) -> int:
-    """`--out DIR` puts the schemas in DIR and the golden payloads in DIR/examples."""
+    """`--out DIR` puts the schemas in DIR, the golden payloads in DIR/examples, the manifest in
+    DIR/manifest and the access control in DIR/acl (the READMEs stay as they are)."""
     schemas_dir = Path(out) if out else JSON_DIR
     examples_dir = schemas_dir / "examples" if out else EXAMPLES_DIR
     jobs: list[tuple[str, Path, Callable[[Path], list[str]], Callable[[Path], list[Path]]]] = [
         ("JSON Schema", schemas_dir, stale_files, write_all),
         ("golden payloads", examples_dir, stale_examples, write_examples),
+        (
+            "service manifest",
+            schemas_dir / "manifest" if out else manifests.SCHEMAS_DIR,
+            manifests.stale_manifest,
+            manifests.write_manifest,
+        ),
     ]
+    if out:
+        jobs.append(("Zenoh access control", schemas_dir / "acl", *_ACL))
+    elif manifests.ACL_DIR.is_dir():  # a source checkout (an installed package has no deploy/)
+        jobs.append(("Zenoh access control", manifests.ACL_DIR, *_ACL))
+    if not out:
+        jobs.append(
+            ("README key table", manifests.SERVICES_DIR, *_READMES),
+        )
     if check:
         code = 0
         for what, directory, find_stale, _ in jobs:
@@ -64,9 +81,16 @@ def run_schema(out: str | None, check: bool) -> int:
     return 0
 
 
+_ACL = (manifests.stale_acl, manifests.write_acl)
+_READMES = (manifests.stale_readmes, manifests.write_readmes)
+
+
 def register(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--out", default=None, help="directory (default: schemas/json; payloads in OUT/examples)"
+        "--out",
+        default=None,
+        help="directory (default: schemas/json; payloads in OUT/examples, the manifest in "
+        "OUT/manifest, the access control in OUT/acl)",
     )
     p.add_argument("--check", action="store_true", help="fail if the files are stale")
 

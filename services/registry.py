@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 
 from services.runtime.lifecycle import Body
+from services.runtime.manifest import Manifest
 
 #: name -> module with an async `main(node)`.
 SERVICES: dict[str, str] = {
@@ -22,3 +23,16 @@ def service_body(name: str) -> Body:
     module = importlib.import_module(SERVICES[name])
     body: Body = module.main
     return body
+
+
+def service_manifest(name: str) -> Manifest:
+    """The keys `name` declares: `services/{name}/manifest.py`'s MANIFEST."""
+    if name not in SERVICES:
+        raise KeyError(f"unknown service {name!r}: choose one of {', '.join(sorted(SERVICES))}")
+    manifest: Manifest = importlib.import_module(f"services.{name}.manifest").MANIFEST
+    return manifest
+
+
+def manifests() -> list[Manifest]:
+    """Every service's manifest, in SERVICES order."""
+    return [service_manifest(name) for name in SERVICES]

@@ -12,22 +12,15 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from enum import StrEnum
 from typing import Any, Generic, TypeVar
 
 import zenoh
 
 from schemas.base import Message
 from schemas.codec import DecodeError, decode
+from services.runtime.manifest import Policy as Policy  # defined with the manifests
 
 M = TypeVar("M", bound=Message)
-
-
-class Policy(StrEnum):
-    """LATEST keeps only the newest message (frames, keypoints); FIFO keeps order (commands)."""
-
-    LATEST = "latest"
-    FIFO = "fifo"
 
 
 @dataclass(frozen=True, slots=True)

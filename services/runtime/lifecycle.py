@@ -16,6 +16,7 @@ import logging
 import signal
 from collections.abc import Awaitable, Callable
 
+from services.runtime.manifest import Manifest
 from services.runtime.node import Node
 from services.runtime.notify import Notifier
 from services.runtime.session import connect_endpoints, is_linked, open_session_retrying
@@ -38,22 +39,30 @@ class ServiceFatal(Exception):
     """A condition the service cannot serve through (no camera, unusable model): exit non-zero."""
 
 
-async def serve(service: str, settings: Settings, body: Body) -> int:
-    """Run `body(node)` beside the status publisher until a signal arrives or the body returns."""
+async def serve(
+    service: str, settings: Settings, body: Body, manifest: Manifest | None = None
+) -> int:
+    """Run `body(node)` beside the status publisher until a signal arrives or the body returns;
+    the node checks its declarations against `manifest`."""
     loop = asyncio.get_running_loop()
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
     notifier = Notifier()
     try:
-        return await _serve(service, settings, body, stop, notifier)
+        return await _serve(service, settings, body, stop, notifier, manifest)
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.remove_signal_handler(sig)
 
 
 async def _serve(
-    service: str, settings: Settings, body: Body, stop: asyncio.Event, notifier: Notifier
+    service: str,
+    settings: Settings,
+    body: Body,
+    stop: asyncio.Event,
+    notifier: Notifier,
+    manifest: Manifest | None = None,
 ) -> int:
     def waiting(text: str, delay_s: float) -> None:
         notifier.status(text)
@@ -70,7 +79,7 @@ async def _serve(
         notifier.stopping("stopped while waiting for the Zenoh router")
         return 0
     try:
-        node = Node(service, settings, session=session)
+        node = Node(service, settings, session=session, manifest=manifest)
     except Exception:
         session.close()  # type: ignore[no-untyped-call]
         raise
@@ -181,6 +190,6 @@ def status_line(node: Node, problem: str = "") -> str:
     return ", ".join(parts) + (f"; {detail}" if detail else "")
 
 
-def run(service: str, settings: Settings, body: Body) -> int:
+def run(service: str, settings: Settings, body: Body, manifest: Manifest | None = None) -> int:
     """Blocking entry point for `deixis run SERVICE`."""
-    return asyncio.run(serve(service, settings, body))
+    return asyncio.run(serve(service, settings, body, manifest))

@@ -1,7 +1,9 @@
 """A service's presence on Zenoh: publishers, subscriptions, queryables, gets, liveliness, status.
 
 Everything declared through a Node is undeclared by `Node.close()` in reverse order before the
-session closes (a callback subscriber outlives its Python object otherwise).
+session closes (a callback subscriber outlives its Python object otherwise). Each declaration is
+also noted (`declarations`, one debug log line each) and checked against the service's manifest
+when it has one: a key missing from it is a warning and counts in `metrics["manifest_mismatches"]`.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from services.runtime.bridge import (
 )
 from services.runtime.counters import Counters
 from services.runtime.logs import RateLimitedLog
+from services.runtime.manifest import Declared, Manifest, Role
 from services.runtime.session import open_session
 from settings import Settings
 
@@ -68,8 +71,12 @@ class Publisher:
         self._node = node
         self.key = key
         self._zpub = zpub
+        self._typed = False
 
     def put(self, msg: Message) -> None:
+        if not self._typed:  # the message type is known from the first put
+            self._typed = True
+            self._node.note("publish", self.key, message=type(msg))
         payload, encoding = encode(msg)
         self._zpub.put(payload, encoding=zenoh.Encoding(encoding))
         self._node.counters.published[self.key] += 1
@@ -95,10 +102,12 @@ class Node:
         *,
         announce: bool = True,
         session: zenoh.Session | None = None,
+        manifest: Manifest | None = None,
     ) -> None:
         """`announce=False` for command-line tools: no liveliness token, no status key.
 
         `session`: one already open (the lifecycle opens it, retrying an absent router).
+        `manifest`: the service's declared keys, to check every declaration against.
         """
         self.service = keys.chunk(service, "service")
         self.settings = settings
@@ -115,6 +124,9 @@ class Node:
             logging.getLogger(service), settings.log.bad_input_interval_s
         )
         self._declared: list[_Undeclarable] = []
+        self.manifest = manifest
+        #: Every distinct declaration so far, in order (what the manifest is checked against).
+        self.declarations: dict[Declared, bool] = {}
         self._queries: set[asyncio.Task[None]] = set()
         self.session: zenoh.Session = (
             session if session is not None else open_session(settings.zenoh)
@@ -124,13 +136,11 @@ class Node:
         self._status_pub = (
             self.publisher(keys.status(self.cell, self.service)) if announce else None
         )
-        self._token = (
-            self.session.liveliness().declare_token(
-                keys.alive(self.cell, self.service, self.instance)
-            )
-            if announce
-            else None
-        )
+        self._token: zenoh.LivelinessToken | None = None
+        if announce:
+            alive_key = keys.alive(self.cell, self.service, self.instance)
+            self.note("token", alive_key)
+            self._token = self.session.liveliness().declare_token(alive_key)
 
     # --- readiness ------------------------------------------------------------------------------
 
@@ -166,8 +176,39 @@ class Node:
 
     # --- declarations ---------------------------------------------------------------------------
 
+    def note(
+        self,
+        role: Role,
+        key: str,
+        *,
+        message: type[Message] | None = None,
+        policy: Policy | None = None,
+        queue: int | None = None,
+    ) -> bool:
+        """Record a declaration once; False when the manifest has no such key (logged, counted)."""
+        d = Declared(role, key, None if message is None else message.schema_name, policy, queue)
+        known = self.declarations.get(d)
+        if known is not None:
+            return known
+        ok = self.manifest is None or self.manifest.match(d, self.cell, self.settings) is not None
+        self.declarations[d] = ok
+        log.debug("declared %s", d.to_text())
+        if not ok:
+            assert self.manifest is not None
+            self.metrics["manifest_mismatches"] = self.metrics.get("manifest_mismatches", 0) + 1
+            log.warning(
+                "%s: %s %s is not in the %s manifest (services/%s/manifest.py): declare it there",
+                self.service,
+                role,
+                d.to_text(),
+                self.manifest.service,
+                self.manifest.service,
+            )
+        return ok
+
     def publisher(self, key: str, *, block: bool = False) -> Publisher:
         """`block=True` for commands that must not be dropped under congestion."""
+        self.note("publish", key)
         congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
         zpub = self.session.declare_publisher(key, congestion_control=congestion)
         self._declared.append(zpub)
@@ -177,6 +218,7 @@ class Node:
         self, key_expr: str, cls: type[M], policy: Policy = Policy.FIFO, maxsize: int = 256
     ) -> Subscription[M]:
         """Validated messages; bad ones are counted, logged and skipped as they arrive."""
+        self.note("subscribe", key_expr, message=cls, policy=policy, queue=_size(policy, maxsize))
 
         def received(key: str) -> None:
             self.counters.received[key] += 1
@@ -193,6 +235,7 @@ class Node:
     def subscribe_raw(
         self, key_expr: str, policy: Policy = Policy.FIFO, maxsize: int = 1024
     ) -> RawSubscription:
+        self.note("subscribe", key_expr, policy=policy, queue=_size(policy, maxsize))
         queue: RawQueue[RawSample] = RawQueue(self.loop, policy, maxsize, self.drop, _as_is)
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
@@ -200,6 +243,7 @@ class Node:
 
     def subscribe_callback(self, key_expr: str, callback: Callable[[RawSample], None]) -> None:
         """Run `callback` on the loop for every sample, no queue (for small control streams)."""
+        self.note("subscribe", key_expr)
 
         def feed(sample: zenoh.Sample) -> None:
             raw = RawSample(
@@ -211,6 +255,7 @@ class Node:
 
     def queryable(self, key_expr: str, handler: QueryHandler) -> None:
         """Answer queries on the loop; the handler returns a message, None (no reply) or raises."""
+        self.note("serve", key_expr)
 
         def on_query(query: zenoh.Query) -> None:
             payload = query.payload.to_bytes() if query.payload is not None else b""
@@ -254,6 +299,7 @@ class Node:
         timeout_s: float = 2.0,
     ) -> list[RawSample]:
         """Query and gather the replies (error replies are skipped); resolves when Zenoh is done."""
+        self.note("query", selector.split("?", 1)[0])
         done: asyncio.Future[list[RawSample]] = self.loop.create_future()
         replies: list[RawSample] = []
 
@@ -287,6 +333,7 @@ class Node:
         self, selector: str, cls: type[M], request: Message | None = None, timeout_s: float = 2.0
     ) -> M | None:
         """First valid reply decoded as `cls`, or None when nobody answered in time."""
+        self.note("query", selector.split("?", 1)[0], message=cls)
         payload, encoding = encode(request) if request is not None else (None, None)
         for raw in await self.get(selector, payload, encoding, timeout_s):
             try:
@@ -299,6 +346,7 @@ class Node:
         self, key_expr: str, callback: Callable[[str, bool], None], history: bool = True
     ) -> None:
         """callback(key, alive) on the loop for tokens appearing (True) and vanishing (False)."""
+        self.note("watch_tokens", key_expr)
 
         def feed(sample: zenoh.Sample) -> None:
             alive = sample.kind == zenoh.SampleKind.PUT
@@ -309,6 +357,7 @@ class Node:
 
     def liveliness_token(self, key: str) -> _Undeclarable:
         """Declare a liveliness token that lives until `undeclare(token)` or `close()`."""
+        self.note("token", key)
         token: _Undeclarable = self.session.liveliness().declare_token(key)
         self._declared.append(token)
         return token
@@ -319,6 +368,7 @@ class Node:
 
     async def alive(self, key_expr: str, timeout_s: float = 1.0) -> list[str]:
         """Keys of the liveliness tokens alive now."""
+        self.note("query_tokens", key_expr)
         done: asyncio.Future[None] = self.loop.create_future()
         found: list[str] = []
 
@@ -393,6 +443,11 @@ class Node:
             except Exception as exc:
                 log.debug("token undeclare failed: %s", exc)
         self.session.close()  # type: ignore[no-untyped-call]
+
+
+def _size(policy: Policy, maxsize: int) -> int:
+    """A subscription queue's real size (a latest-only queue holds one)."""
+    return 1 if policy is Policy.LATEST else maxsize
 
 
 def _as_is(raw: RawSample) -> RawSample:

@@ -1,0 +1,62 @@
+"""The orchestrator's keys (checked by its node at every declaration; rendered into README.md)."""
+
+from __future__ import annotations
+
+from schemas.action import (
+    SelectionFeedback,
+    SelectionGoal,
+    SelectionResult,
+    TaskFeedback,
+    TaskGoal,
+    TaskResult,
+)
+from schemas.interaction import RobotCommand, Say, Transcript
+from schemas.pointer import PointedPoint
+from schemas.workspace import Workspace
+from services.runtime.manifest import (
+    KeyUse,
+    Manifest,
+    Policy,
+    action_client,
+    action_server,
+    announced,
+)
+
+MANIFEST = Manifest(
+    "orchestrator",
+    "a task to a robot command, by asking the snap strategies and deciding between them",
+    (
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/speech/transcript",
+            Transcript,
+            Policy.FIFO,
+            256,
+            note="a spoken command starts a task",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/pointer/{cam}/{hand}",
+            PointedPoint,
+            Policy.LATEST,
+            1,
+            note="the wrist, for hand-over",
+        ),
+        KeyUse("subscribe", "deixis/{cell}/workspace", Workspace, Policy.LATEST, 1),
+        KeyUse("query", "deixis/{cell}/workspace", Workspace, note="at start, until one answers"),
+        KeyUse(
+            "publish",
+            "deixis/{cell}/robot/command",
+            RobotCommand,
+            exclusive=True,
+            note="workplane frame",
+        ),
+        KeyUse("publish", "deixis/{cell}/feedback/say", Say, note="text for a speech synthesiser"),
+        *action_server("deixis/{cell}/orchestrator", TaskGoal, TaskFeedback, TaskResult),
+        *action_client(
+            "deixis/{cell}/snap/{strategy}", SelectionGoal, SelectionFeedback, SelectionResult
+        ),
+        *announced(),
+    ),
+    acl_user="orchestrator",
+)

@@ -1,0 +1,60 @@
+"""The pointer's keys (checked by its node at every declaration; rendered into README.md)."""
+
+from __future__ import annotations
+
+from schemas.camera import Frame
+from schemas.pointer import PointedPoint
+from schemas.pose import People2D
+from schemas.workspace import Workspace
+from services.runtime.manifest import KeyUse, Manifest, Policy, announced
+
+MANIFEST = Manifest(
+    "pointer",
+    "People2D and the exact frame they came from -> pointed points on the table",
+    (
+        KeyUse("subscribe", "deixis/{cell}/pose/{cam}/people", People2D, Policy.LATEST, 1),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/camera/{cam}/frame",
+            Frame,
+            Policy.FIFO,
+            "pointer.frame_ring",
+            note="every frame, decoded once into a ring; People2D paired by seq",
+        ),
+        KeyUse(
+            "publish",
+            "deixis/{cell}/pointer/{cam}/{hand}",
+            PointedPoint,
+            note="the first of pointer.modes",
+        ),
+        KeyUse(
+            "publish",
+            "deixis/{cell}/pointer/{cam}/{hand}/{mode}",
+            PointedPoint,
+            note="each of pointer.modes, same frames and person",
+        ),
+        KeyUse(
+            "publish",
+            "deixis/{cell}/pointer/{cam}/projection",
+            encoding="image/jpeg",
+            note="annotated view, pointer.projection_fps",
+        ),
+        KeyUse("serve", "deixis/{cell}/workspace", Workspace, note="the workspace in use"),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/workspace",
+            Workspace,
+            Policy.FIFO,
+            16,
+            note="a calibrator's new table",
+        ),
+        KeyUse(
+            "query",
+            "deixis/{cell}/workspace",
+            Workspace,
+            when="no workspace.file or workspace.corners",
+            note="at start, until one answers",
+        ),
+        *announced(),
+    ),
+)
