@@ -122,3 +122,23 @@ def test_unknown_users_are_refused(acl_router: str) -> None:
     anonymous.insert_json5("connect/endpoints", json.dumps([acl_router]))
     with pytest.raises(zenoh.ZError):
         zenoh.open(anonymous)
+
+
+def test_a_key_no_manifest_publishes_is_refused(acl_router: str) -> None:
+    """The put rules come from the manifests (`deixis schema`): a key none of them publishes
+    has no rule, so a service that starts publishing one must declare it first."""
+    listener = _client("service.json5", acl_router)
+    camera = _client("service.json5", acl_router)
+    got: list[str] = []
+    sub = listener.declare_subscriber("deixis/**", lambda s: got.append(str(s.key_expr)))
+    try:
+        time.sleep(0.5)  # the subscription reaches the router
+        camera.put("deixis/demo/camera/cam0/undeclared", b"not in any manifest")
+        camera.put(keys.camera_info("demo", "cam0"), b"in the camera's manifest")
+        assert wait_until(lambda: keys.camera_info("demo", "cam0") in got, timeout=5), got
+        time.sleep(0.3)
+        assert got == [keys.camera_info("demo", "cam0")]
+    finally:
+        sub.undeclare()  # type: ignore[no-untyped-call]
+        for session in (listener, camera):
+            session.close()  # type: ignore[no-untyped-call]
