@@ -47,7 +47,7 @@ def run_schema(out: str | None, check: bool) -> int:
     DIR/manifest and the access control in DIR/acl (the READMEs stay as they are)."""
     schemas_dir = Path(out) if out else JSON_DIR
     examples_dir = schemas_dir / "examples" if out else EXAMPLES_DIR
-    jobs: list[tuple[str, Path, Callable[[Path], list[str]], Callable[[Path], list[Path]]]] = [
+    jobs: list[Job] = [
         ("JSON Schema", schemas_dir, stale_files, write_all),
         ("golden payloads", examples_dir, stale_examples, write_examples),
         (
@@ -62,9 +62,18 @@ def run_schema(out: str | None, check: bool) -> int:
     elif manifests.ACL_DIR.is_dir():  # a source checkout (an installed package has no deploy/)
         jobs.append(("Zenoh access control", manifests.ACL_DIR, *_ACL))
     if not out:
-        jobs.append(
-            ("README key table", manifests.SERVICES_DIR, *_READMES),
-        )
+        jobs.append(("README key table", manifests.SERVICES_DIR, *_READMES))
+    try:
+        return _run_jobs(jobs, check)
+    except ValueError as exc:  # a manifest contradiction, a README without its table markers
+        print(f"deixis schema: {exc}", file=sys.stderr)
+        return 1
+
+
+Job = tuple[str, Path, Callable[[Path], list[str]], Callable[[Path], list[Path]]]
+
+
+def _run_jobs(jobs: list[Job], check: bool) -> int:
     if check:
         code = 0
         for what, directory, find_stale, _ in jobs:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import pytest
 import zenoh
@@ -226,3 +227,25 @@ def test_the_top_readme_key_table_lists_the_manifests_keys() -> None:
         }
         if message in BY_NAME:
             assert named == {message}, key
+
+
+def test_schema_check_names_a_readme_that_lost_its_table(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from cli.schema_cmd import run_schema
+
+    for path in files.readme_sources():
+        copy = tmp_path / "services" / path.relative_to(files.SERVICES_DIR)
+        copy.parent.mkdir(parents=True)
+        copy.write_text(path.read_text())
+    monkeypatch.setattr(files, "SERVICES_DIR", tmp_path / "services")
+    assert run_schema(None, check=True) == 0
+    pose = tmp_path / "services" / "pose" / "README.md"
+    pose.write_text(pose.read_text().replace(files.END, ""))
+    capsys.readouterr()
+    assert run_schema(None, check=True) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "deixis schema: services/pose/README.md has no key table markers "
+        f"({files.END} and its opening comment)"
+    ]
