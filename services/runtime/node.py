@@ -125,7 +125,7 @@ class Node:
         )
         self._declared: list[_Undeclarable] = []
         self.manifest = manifest
-        #: Every distinct declaration so far, in order (what the manifest is checked against).
+        #: Every distinct declaration so far, in order -> whether the manifest has it.
         self.declarations: dict[Declared, bool] = {}
         self._queries: set[asyncio.Task[None]] = set()
         self.session: zenoh.Session = (
@@ -197,9 +197,8 @@ class Node:
             assert self.manifest is not None
             self.metrics["manifest_mismatches"] = self.metrics.get("manifest_mismatches", 0) + 1
             log.warning(
-                "%s: %s %s is not in the %s manifest (services/%s/manifest.py): declare it there",
+                "%s: %s is not in the %s manifest (services/%s/manifest.py): declare it there",
                 self.service,
-                role,
                 d.to_text(),
                 self.manifest.service,
                 self.manifest.service,
