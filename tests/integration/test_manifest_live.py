@@ -22,7 +22,9 @@ from services.runtime.manifest import Declared, KeyUse, Manifest, Policy
 from services.runtime.node import Node
 from services.runtime.session import open_hub
 from settings import Settings, load_settings
-from tests.conftest import ROOT, Net, deixis_cmd, free_port, wait_until
+from tests.helpers.net import Net, free_port
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import deixis_cmd, wait_until
 
 pytestmark = pytest.mark.integration
 

@@ -26,7 +26,7 @@ from services.runtime.manifest import (
     readme_table,
 )
 from settings import load_settings
-from tests.conftest import ROOT
+from tests.helpers.paths import ROOT
 
 ALL = files.all_manifests()
 
