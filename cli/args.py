@@ -5,18 +5,32 @@ from __future__ import annotations
 import argparse
 
 
-def add_settings_args(parser: argparse.ArgumentParser) -> None:
-    """`--cell`, `--set` and `--log-level`: every command takes them."""
-    parser.add_argument("--cell", help="cell file (TOML); default $DEIXIS_CELL or the demo cell")
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
+
+
+def add_settings_args(parser: argparse.ArgumentParser, *, cell: bool = True) -> None:
+    """`--cell`, `--set` and `--log-level`: every command takes them, except that a command
+    whose output is the same for every cell (`cell=False`) takes `--log-level` only."""
+    if cell:
+        parser.add_argument(
+            "--cell", help="cell file (TOML); default $DEIXIS_CELL or the demo cell"
+        )
+        parser.add_argument(
+            "--set",
+            dest="overrides",
+            action="append",
+            default=[],
+            metavar="KEY=VALUE",
+            help="override a setting, e.g. --set sim.seed=7 (repeatable)",
+        )
     parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a setting, e.g. --set sim.seed=7 (repeatable)",
+        "--log-level",
+        type=str.upper,
+        choices=LOG_LEVELS,
+        default=None,
+        metavar="LEVEL",
+        help=", ".join(LOG_LEVELS) + " (default the cell's log.level)",
     )
-    parser.add_argument("--log-level", default=None, help="DEBUG, INFO, WARNING, ERROR")
 
 
 def positive(text: str) -> float:
@@ -43,3 +57,14 @@ def count(text: str) -> int:
 
 def count_or_zero(text: str) -> int:
     return 0 if text.strip() == "0" else count(text)
+
+
+def fraction(text: str) -> float:
+    """A number from 0 to 1 (a confidence)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 1, got {text}")
+    return value

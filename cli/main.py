@@ -2,13 +2,15 @@
 
 Each command module registers its own parser (`register`) and handler (`run`). Only the module
 of the command being run is imported, so `deixis run pointer` loads the pointer and nothing of
-the lab. Bad settings exit 2 with the field named.
+the lab. Bad settings exit 2 with the field named; a Zenoh session that cannot open or listen
+exits 1 with one line; anything unforeseen too (its traceback only with --log-level DEBUG).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -28,7 +30,8 @@ class Command:
     name: str
     module: str
     help: str
-    #: Loads the cell's settings before `run`; a command that ignores them says so here.
+    #: Loads the cell's settings before `run`; a command whose output is the same for every
+    #: cell says so here, and takes --log-level but not --cell or --set.
     uses_settings: bool = True
     #: Log level without --log-level, when not the cell's `log.level`.
     log_level: str | None = None
@@ -97,7 +100,7 @@ def build_parser(full: bool = True, only: str | None = None) -> argparse.Argumen
             # A command with subcommands gives each of them the settings options itself
             # (argparse lets a subcommand's defaults overwrite its parent's values).
             if not getattr(module, "SETTINGS_ON_SUBCOMMANDS", False):
-                add_settings_args(p)
+                add_settings_args(p, cell=command.uses_settings)
     return parser
 
 
@@ -119,6 +122,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except ConnectionError as exc:  # a Zenoh session that cannot open or listen: one line
+        print(f"deixis {command.name}: {exc}", file=sys.stderr)
+        return 1
+    except Exception as exc:  # the last resort: every foreseen failure has its own message
+        if logging.getLogger().isEnabledFor(logging.DEBUG):
+            raise
+        text = " ".join(str(exc).split())[:400] or "(no message)"
+        print(
+            f"deixis {command.name}: unexpected {type(exc).__name__}: {text} "
+            "(--log-level DEBUG shows the traceback)",
+            file=sys.stderr,
+        )
+        return 1
 
 
 def _deixis(_: argparse.Namespace) -> str:

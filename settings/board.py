@@ -19,10 +19,46 @@ from settings.base import Section, Vec2
 TARGET_MARKER_SIZE_M = 0.07
 
 
+#: OpenCV's predefined ArUco dictionaries: (markers, cells across with the border). Checking a
+#: cell file needs no cv2 then (its import costs every command a third of a second);
+#: tests/unit/test_board_dictionaries.py holds the table to OpenCV's.
+DICTIONARY_SHAPES: dict[str, tuple[int, int]] = {
+    "DICT_4X4_100": (100, 6),
+    "DICT_4X4_1000": (1000, 6),
+    "DICT_4X4_250": (250, 6),
+    "DICT_4X4_50": (50, 6),
+    "DICT_5X5_100": (100, 7),
+    "DICT_5X5_1000": (1000, 7),
+    "DICT_5X5_250": (250, 7),
+    "DICT_5X5_50": (50, 7),
+    "DICT_6X6_100": (100, 8),
+    "DICT_6X6_1000": (1000, 8),
+    "DICT_6X6_250": (250, 8),
+    "DICT_6X6_50": (50, 8),
+    "DICT_7X7_100": (100, 9),
+    "DICT_7X7_1000": (1000, 9),
+    "DICT_7X7_250": (250, 9),
+    "DICT_7X7_50": (50, 9),
+    "DICT_APRILTAG_16H5": (30, 6),
+    "DICT_APRILTAG_16h5": (30, 6),
+    "DICT_APRILTAG_25H9": (35, 7),
+    "DICT_APRILTAG_25h9": (35, 7),
+    "DICT_APRILTAG_36H10": (2320, 8),
+    "DICT_APRILTAG_36H11": (587, 8),
+    "DICT_APRILTAG_36h10": (2320, 8),
+    "DICT_APRILTAG_36h11": (587, 8),
+    "DICT_ARUCO_MIP_36H12": (250, 8),
+    "DICT_ARUCO_MIP_36h12": (250, 8),
+    "DICT_ARUCO_ORIGINAL": (1024, 7),
+}
+
+
 @cache
 def dictionary_shape(name: str) -> tuple[int, int]:
     """(markers in an OpenCV ArUco dictionary, cells across one with its black border);
-    cv2 is loaded only when asked."""
+    cv2 is loaded only for a dictionary the table does not know."""
+    if name in DICTIONARY_SHAPES:
+        return DICTIONARY_SHAPES[name]
     import cv2
 
     try:

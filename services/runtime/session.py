@@ -5,6 +5,8 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import re
+import socket
 import threading
 from collections.abc import Callable
 from pathlib import Path
@@ -16,6 +18,20 @@ from settings import SettingsError
 from settings.zenoh import ZenohSettings
 
 log = logging.getLogger(__name__)
+
+#: How long a command-line tool waits for its first router or peer before it says none answers.
+LINK_WAIT_S = 1.0
+_RUST_SOURCE = re.compile(r"\s*\bat /\S+?\.rs:\d+\.?")
+_JSON5_MESSAGE = re.compile(r'msg: "(.*?)", location')
+
+
+def zenoh_reason(exc: BaseException) -> str:
+    """Zenoh's error text for a person: one line, without Rust source paths or JSON5 wrapping."""
+    text = str(exc)
+    wrapped = _JSON5_MESSAGE.search(text)
+    if wrapped:
+        text = wrapped.group(1)
+    return " ".join(_RUST_SOURCE.sub("", text).split())
 
 
 def build_config(settings: ZenohSettings, *, listen: list[str] | None = None) -> zenoh.Config:
@@ -52,6 +68,37 @@ class RouterUnreachable(ConnectionError):
     """None of the configured endpoints answered (a client without its router): worth retrying."""
 
 
+class EndpointInUse(ConnectionError):
+    """Another process already listens on the endpoint this one must listen on."""
+
+
+def listen_failure(endpoint: str, exc: BaseException, fix: str) -> ConnectionError:
+    """One line for a session that could not listen: which endpoint, and `fix` when it is taken."""
+    reason = zenoh_reason(exc)
+    if "in use" in reason.lower():
+        return EndpointInUse(
+            f"{endpoint} is already in use (another `deixis up` or a Zenoh router listens "
+            f"there): stop that one, or {fix}"
+        )
+    return ConnectionError(f"cannot listen on {endpoint}: {reason}")
+
+
+def free_neighbour(endpoint: str, tries: int = 20) -> str | None:
+    """A free TCP port near the endpoint's on the same address, as an endpoint; None if unsure."""
+    proto, _, address = endpoint.partition("/")
+    host, sep, port_text = address.rpartition(":")
+    if proto != "tcp" or not sep or not port_text.isdigit():
+        return None
+    for port in range(int(port_text) + 1, min(int(port_text) + 1 + tries, 65536)):
+        with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
+            try:
+                s.bind((host.strip("[]"), port))
+            except OSError:
+                continue
+        return f"{proto}/{host}:{port}"
+    return None
+
+
 def connect_endpoints(settings: ZenohSettings) -> list[str]:
     """The endpoints a session will try: the config file's when there is one, else the settings'."""
     if settings.config_file and Path(settings.config_file).is_file():
@@ -76,7 +123,7 @@ def open_session(settings: ZenohSettings, *, listen: list[str] | None = None) ->
         kind = RouterUnreachable if "connect" in str(exc).lower() else ConnectionError
         raise kind(
             f"cannot open a Zenoh session (mode {settings.mode}, connect "
-            f"{connect_endpoints(settings)}, listen {settings.listen}): {exc}"
+            f"{connect_endpoints(settings)}, listen {settings.listen}): {zenoh_reason(exc)}"
         ) from exc
     log.debug("zenoh session %s open (mode %s)", session.info.zid(), settings.mode)
     return session
@@ -89,10 +136,12 @@ def open_hub(settings: ZenohSettings) -> zenoh.Session:
     try:
         return zenoh.open(conf)
     except Exception as exc:
-        raise ConnectionError(
-            f"cannot listen on {settings.hub} for the local Zenoh hub: {exc}. "
-            "Is another `deixis up` running? Use --set zenoh.hub=tcp/127.0.0.1:PORT "
-            "(and the same zenoh.connect for the other commands)."
+        other = free_neighbour(settings.hub) or "tcp/127.0.0.1:PORT"
+        raise listen_failure(
+            settings.hub,
+            exc,
+            f"run this cell on a free port: --set zenoh.hub={other} "
+            f"--set 'zenoh.connect=[\"{other}\"]' (the same for its other commands)",
         ) from exc
 
 
@@ -184,3 +233,29 @@ def is_linked(session: zenoh.Session) -> bool:
     """Whether the session has at least one router or peer to talk to."""
     info = session.info
     return bool(info.routers_zid()) or bool(info.peers_zid())
+
+
+async def wait_linked(session: zenoh.Session, timeout_s: float = LINK_WAIT_S) -> bool:
+    """Whether a router or peer links to the session within `timeout_s` (a peer session opens
+    at once and joins in the background, so a tool would otherwise wait in silence)."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
+    while not is_linked(session):
+        if loop.time() >= deadline:
+            return False
+        await asyncio.sleep(0.02)
+    return True
+
+
+def unreachable(settings: ZenohSettings) -> str:
+    """What a tool says when nothing answers: where it looked, and what to start or set."""
+    endpoints = connect_endpoints(settings)
+    where = f"at {', '.join(endpoints)}" if endpoints else "(no connect endpoints)"
+    if settings.multicast_scouting:
+        where += " or by multicast scouting"
+    fix = (
+        f"or set connect/endpoints in {settings.config_file}"
+        if settings.config_file
+        else "or set zenoh.connect"
+    )
+    return f"no Zenoh router or peer reachable {where}: start `deixis up` or a router, {fix}"
