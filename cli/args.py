@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
 
 
