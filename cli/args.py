@@ -67,3 +67,8 @@ def fraction(text: str) -> float:
     if not 0.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"must be between 0 and 1, got {text}")
     return value
+
+
+def seconds_or_zero(text: str) -> float:
+    """A finite number of seconds, 0 allowed (0: do not wait)."""
+    return 0.0 if text.strip() in ("0", "0.0") else positive(text)

@@ -3,7 +3,7 @@
 For container health checks (and scripts): it joins the cell's network with the same settings
 the service has, waits for one status message on `deixis/{cell}/status/{service}` and prints it
 as a JSON line. No status within the timeout, a service still starting, stopping or degraded,
-or no network at all: unhealthy.
+or no network at all (said within a second, not after the timeout): unhealthy.
 """
 
 from __future__ import annotations
@@ -14,11 +14,13 @@ import sys
 import time
 from typing import Any
 
+from cli.args import positive
 from schemas import keys
 from schemas.jsonview import dumps
 from schemas.status import ServiceStatus
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
+from services.runtime.session import unreachable, wait_linked
 from settings import Settings
 
 
@@ -28,6 +30,12 @@ async def check(settings: Settings, service: str, timeout_s: float) -> tuple[boo
     except ConnectionError as exc:
         return False, {"service": service, "healthy": False, "reason": str(exc)}
     try:
+        if not await wait_linked(node.session):
+            return False, {
+                "service": service,
+                "healthy": False,
+                "reason": unreachable(settings.zenoh),
+            }
         sub = node.subscribe(keys.status(settings.cell, service), ServiceStatus, Policy.LATEST)
         try:
             item = await asyncio.wait_for(anext(aiter(sub)), timeout_s)
@@ -65,13 +73,19 @@ def run_health(settings: Settings, args: argparse.Namespace) -> int:
     healthy, report = asyncio.run(check(settings, service, timeout))
     print(dumps(report), flush=True)
     if not healthy:
-        print(f"deixis health: {service} is not healthy", file=sys.stderr)
+        why = report.get("reason") or f"state {report.get('state')}"
+        print(f"deixis health: {service} is not healthy: {why}", file=sys.stderr)
     return 0 if healthy else 1
 
 
 def register(p: argparse.ArgumentParser) -> None:
-    p.add_argument("service")
-    p.add_argument("--timeout", type=float, default=None, help="seconds to wait for its status")
+    p.add_argument("service", help="camera, pose, pointer, snap, orchestrator, or an instance name")
+    p.add_argument(
+        "--timeout",
+        type=positive,
+        default=None,
+        help="seconds to wait for its status (default 3 status intervals + 1)",
+    )
 
 
 run = run_health

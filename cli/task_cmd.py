@@ -2,6 +2,8 @@
 
 Feedback goes to stderr as it arrives; the last stdout line is the outcome as JSON. Exit 0 when
 the task SUCCEEDED, 1 otherwise; Ctrl-C cancels the goal (and waits, bounded, for CANCELED).
+No router or peer reachable within a second: one line and exit 1, nothing sent. No orchestrator
+serving yet: one line at once, then up to `--wait` seconds for one (it may be starting).
 """
 
 from __future__ import annotations
@@ -13,16 +15,46 @@ import sys
 import time
 from typing import Any
 
+from cli.args import positive, seconds_or_zero
 from schemas import keys
 from schemas.action import TaskFeedback, TaskGoal, TaskResult
 from schemas.jsonview import dumps
 from services.runtime.actions import ActionClient
 from services.runtime.node import Node
+from services.runtime.session import unreachable, wait_linked
 from settings import Settings
 
-#: Wait this long for the orchestrator's token before sending (the session may be joining).
+#: Wait this long for an orchestrator to come up (`deixis up` may have just started it).
 SERVER_WAIT_S = 10.0
 CANCEL_WAIT_S = 3.0
+
+
+async def _orchestrator_ready(
+    client: ActionClient[TaskResult, TaskFeedback], cell: str, wait_s: float
+) -> bool:
+    """Whether the orchestrator's action server holds its token now or within `wait_s`;
+    its absence is said at once, not after the wait."""
+    if await client.server_alive(0.3):
+        return True
+    print(
+        f"deixis task: no orchestrator serves tasks in cell {cell!r} "
+        f"(no token on {client.prefix}/_action/alive/*); "
+        + (f"waiting up to {wait_s:g} s for one" if wait_s > 0 else "not waiting (--wait 0)"),
+        file=sys.stderr,
+        flush=True,
+    )
+    deadline = time.monotonic() + wait_s
+    while time.monotonic() < deadline:
+        if await client.server_alive(0.3):
+            return True
+        await asyncio.sleep(0.2)
+    print(
+        "deixis task: no orchestrator came up: start one (`deixis up`, or "
+        "`deixis run orchestrator`) with the same cell and zenoh settings",
+        file=sys.stderr,
+        flush=True,
+    )
+    return False
 
 
 async def _task(settings: Settings, args: argparse.Namespace) -> int:
@@ -32,12 +64,14 @@ async def _task(settings: Settings, args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
     try:
+        if not await wait_linked(node.session):
+            print(f"deixis task: {unreachable(settings.zenoh)}", file=sys.stderr, flush=True)
+            return 1
         client: ActionClient[TaskResult, TaskFeedback] = ActionClient(
             node, keys.orchestrator_action(settings.cell), TaskResult, TaskFeedback
         )
-        deadline = time.monotonic() + SERVER_WAIT_S
-        while not await client.server_alive(0.5) and time.monotonic() < deadline:
-            await asyncio.sleep(0.2)
+        if not await _orchestrator_ready(client, settings.cell, args.wait):
+            return 1
         goal = TaskGoal(
             task=args.task,
             object=args.object,
@@ -88,7 +122,14 @@ def run_task(settings: Settings, args: argparse.Namespace) -> int:
 
 def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", choices=["pick", "place", "give"])
-    p.add_argument("--timeout", type=float, default=30.0, help="seconds before the task aborts")
+    p.add_argument("--timeout", type=positive, default=30.0, help="seconds before the task aborts")
+    p.add_argument(
+        "--wait",
+        type=seconds_or_zero,
+        default=SERVER_WAIT_S,
+        metavar="S",
+        help=f"seconds to wait for an orchestrator to come up (default {SERVER_WAIT_S:g}; 0: none)",
+    )
     p.add_argument("--object", default=None, help="object or group already named")
     p.add_argument("--criterion", choices=["speed", "fusion"], default=None)
 

@@ -28,10 +28,11 @@ from lab.calibrate_web.clicks import ClickResult, evaluate_clicks
 from lab.calibrate_web.frames import LatestFrame
 from schemas import keys
 from schemas.camera import Frame
-from services.calibrate.publish import publish_workspace, workspace_path
+from services.calibrate.publish import load_hint, publish_workspace, workspace_path
 from services.runtime.bridge import Policy
 from services.runtime.images import ImageError
 from services.runtime.node import Node
+from services.runtime.session import unreachable, wait_linked
 from services.workspace.file import save_workspace
 from settings import Settings
 
@@ -118,11 +119,18 @@ class WebCalibrator:
             "warnings": result.warnings,
             "frame_seq": self.latest.frame.seq if self.latest.frame else None,
         }
-        save_workspace(self.out, result.workspace, calibration)
+        try:
+            save_workspace(self.out, result.workspace, calibration)
+        except OSError as exc:
+            error = f"not saved: cannot write {self.out} ({exc})"
+            print(f"calibrate web: {error}: restart with --out FILE", file=sys.stderr, flush=True)
+            return web.json_response({**result.as_json(), "error": error}, status=500)
         accepted = await publish_workspace(self.node, result.workspace)
+        hint = load_hint(self.settings, self.out)
         print(
             f"calibrate web: wrote {self.out}; published on "
-            f"{keys.workspace(self.settings.cell)} ({accepted} running service(s) use it)",
+            f"{keys.workspace(self.settings.cell)} ({accepted} running service(s) use it)"
+            + (f"; {hint}" if hint else ""),
             flush=True,
         )
         return web.json_response(
@@ -166,7 +174,7 @@ async def calibrate_web(settings: Settings, args: argparse.Namespace) -> int:
     host = args.host or opts.host
     port = opts.port if args.port is None else args.port
     node = Node("calibrate-web", settings, announce=False)
-    cal = WebCalibrator(node, workspace_path(settings, args.out))
+    cal = WebCalibrator(node, workspace_path(settings, args.out, args.cell))
     follower = asyncio.create_task(cal.follow_frames())
     runner = web.AppRunner(cal.app(), access_log=None, shutdown_timeout=1.0)
     await runner.setup()
@@ -179,6 +187,15 @@ async def calibrate_web(settings: Settings, args: argparse.Namespace) -> int:
             return 1
         bound = runner.addresses[0][1] if runner.addresses else port
         print(f"calibrate web: open http://{host}:{bound}/ (Ctrl-C stops)", flush=True)
+        print(f"calibrate web: Save writes {cal.out}", file=sys.stderr, flush=True)
+        if not await wait_linked(node.session):
+            # The page waits for the camera's frames; a router may still come up.
+            print(
+                f"calibrate web: {unreachable(settings.zenoh)}; the page shows the camera "
+                "once it is reachable",
+                file=sys.stderr,
+                flush=True,
+            )
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):

@@ -3,7 +3,9 @@
 Progress per marker goes to stderr as samples arrive; with `--json` the last stdout line is
 the result (corners, plane, frame, per-marker details, warnings, and on the simulated cell the
 errors against its truth). Exit 0 on success (warnings included), 1 when a marker or the
-camera is missing.
+camera is missing, no router or peer is reachable (said within a second), or the files cannot
+be written. Without --out or `workspace.file` the files go beside the user's cell file or to
+the state directory (settings.paths), and the command says where.
 """
 
 from __future__ import annotations
@@ -26,10 +28,11 @@ from services.calibrate.aruco import (
     missing_marker_advice,
 )
 from services.calibrate.frames import marker_frames
-from services.calibrate.publish import publish_workspace, workspace_path
+from services.calibrate.publish import load_hint, publish_workspace, workspace_path
 from services.calibrate.reference_csv import write_reference_csv
 from services.calibrate.truth import truth_errors
 from services.runtime.node import Node
+from services.runtime.session import unreachable, wait_linked
 from services.workspace.file import save_workspace
 from settings import Settings
 
@@ -119,6 +122,8 @@ def _human(result: CalibrationResult, extra: dict[str, Any]) -> str:
     for w in result.warnings:
         lines.append(f"  WARNING: {w}")
     lines.append(f"  wrote {extra['file']} and {extra['csv']}")
+    if extra.get("hint"):
+        lines.append(f"  {extra['hint']}")
     lines.append(
         f"  published on {extra['published']['key']}: "
         f"{extra['published']['accepted_by']} running service(s) now use it"
@@ -138,6 +143,9 @@ async def calibrate_aruco(settings: Settings, args: argparse.Namespace) -> int:
     node = Node("calibrate", settings, announce=False)
     key = keys.camera_frame(settings.cell, settings.camera.id)
     try:
+        if not await wait_linked(node.session):
+            print(f"calibrate aruco: {unreachable(settings.zenoh)}", file=sys.stderr, flush=True)
+            return 1
         print(
             f"calibrate aruco: waiting for markers {list(board.marker_ids)} "
             f"({board.marker_size_m * 100:g} cm, {board.dictionary}) on {key}, "
@@ -160,7 +168,7 @@ async def calibrate_aruco(settings: Settings, args: argparse.Namespace) -> int:
                     "the simulated cell renders sim.board but workspace.board differs: the "
                     "truth errors compare different boards"
                 )
-        path = workspace_path(settings, args.out)
+        path = workspace_path(settings, args.out, args.cell)
         csv_path = Path(args.csv) if args.csv else path.with_suffix(".csv")
         out = result.as_json()
         calibration = {
@@ -171,14 +179,25 @@ async def calibrate_aruco(settings: Settings, args: argparse.Namespace) -> int:
             **{k: out[k] for k in ("markers", "board", "warnings")},
             **extra,
         }
-        save_workspace(path, result.workspace, calibration)
-        write_reference_csv(csv_path, result.estimates, settings.camera.id)
+        try:
+            save_workspace(path, result.workspace, calibration)
+            write_reference_csv(csv_path, result.estimates, settings.camera.id)
+        except OSError as exc:
+            print(
+                f"calibrate aruco: cannot write the workspace ({exc}): pass --out FILE "
+                "in a writable directory, or set workspace.file",
+                file=sys.stderr,
+            )
+            return 1
         accepted = await publish_workspace(node, result.workspace)
         extra.update(
             file=str(path),
             csv=str(csv_path),
             published={"key": keys.workspace(settings.cell), "accepted_by": accepted},
         )
+        hint = load_hint(settings, path)
+        if hint:
+            extra["hint"] = hint
         print(_human(result, extra), file=sys.stderr if args.json else sys.stdout, flush=True)
         if args.json:
             print(dumps({**out, **extra}), flush=True)

@@ -18,13 +18,24 @@ from schemas.workspace import Workspace
 from services.runtime.node import Node
 from services.workspace.model import WorkspaceModel
 from settings import Settings
+from settings.paths import default_file
 
-DEFAULT_FILE = "workspace.json"
+DEFAULT_NAME = "workspace.json"
 
 
-def workspace_path(settings: Settings, out: str | None) -> Path:
-    """--out, else `workspace.file` (what the services load), else ./workspace.json."""
-    return Path(out or settings.workspace.file or DEFAULT_FILE)
+def workspace_path(settings: Settings, out: str | None, cell_file: str | None) -> Path:
+    """--out, else `workspace.file` (what the services load), else beside the user's cell file
+    or in the state directory (settings.paths); never the current directory."""
+    if out or settings.workspace.file:
+        return Path(out or settings.workspace.file or "")
+    return default_file(DEFAULT_NAME, cell_file, settings.cell)
+
+
+def load_hint(settings: Settings, path: Path) -> str | None:
+    """What to set so the services load `path` at start, when the cell does not name it yet."""
+    if settings.workspace.file and Path(settings.workspace.file).resolve() == path.resolve():
+        return None
+    return f'the services load it at start once the cell file says workspace.file = "{path}"'
 
 
 async def publish_workspace(node: Node, model: WorkspaceModel, confirm_s: float = 1.5) -> int:

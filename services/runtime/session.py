@@ -19,10 +19,13 @@ from settings.zenoh import ZenohSettings
 
 log = logging.getLogger(__name__)
 
-#: How long a command-line tool waits for its first router or peer before it says none answers.
-LINK_WAIT_S = 1.0
+#: How long a command-line tool waits for its first router or peer, after the session opened,
+#: before it says none answers. A peer's open returns once it reached a router, or after Zenoh's
+#: scouting delay (0.5 s) when it reached none; this is the margin for a slow handshake.
+LINK_WAIT_S = 0.5
 _RUST_SOURCE = re.compile(r"\s*\bat /\S+?\.rs:\d+\.?")
 _JSON5_MESSAGE = re.compile(r'msg: "(.*?)", location')
+_PARSE_ERROR = re.compile(r"-->\s*(\d+:\d+).*\n\s*=\s*([^\n]+)", re.S)
 
 
 def zenoh_reason(exc: BaseException) -> str:
@@ -30,7 +33,10 @@ def zenoh_reason(exc: BaseException) -> str:
     text = str(exc)
     wrapped = _JSON5_MESSAGE.search(text)
     if wrapped:
-        text = wrapped.group(1)
+        text = wrapped.group(1).replace("\\n", "\n")
+    parse = _PARSE_ERROR.search(text)  # a JSON5 syntax error drawn over several lines
+    if parse:
+        text = f"{parse.group(2).strip()} (at line:column {parse.group(1)})"
     return " ".join(_RUST_SOURCE.sub("", text).split())
 
 
