@@ -69,6 +69,17 @@ def fraction(text: str) -> float:
     return value
 
 
+def port(text: str) -> int:
+    """A TCP port, 0 for any free one."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"must be 0 (any free port) to 65535, got {text}")
+    return value
+
+
 def seconds_or_zero(text: str) -> float:
     """A finite number of seconds, 0 allowed (0: do not wait)."""
     return 0.0 if text.strip() in ("0", "0.0") else positive(text)

@@ -60,9 +60,9 @@ def register(p: argparse.ArgumentParser) -> None:
     add_bench_args(b, seconds=20.0, everything=False)
     b = bench.add_parser("pose", help="pose inference and frame -> People2D latency, 640x480")
     add_settings_args(b)
-    b.add_argument("--seconds", type=float, default=10.0, help="end-to-end run length")
-    b.add_argument("--frames", type=int, default=200, help="in-process inference runs")
-    b.add_argument("--json", action="store_true")
+    b.add_argument("--seconds", type=positive, default=10.0, help="end-to-end run length")
+    b.add_argument("--frames", type=count, default=200, help="in-process inference runs")
+    b.add_argument("--json", action="store_true", help="print the report as one JSON line")
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:

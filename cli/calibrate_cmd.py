@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from cli.args import add_settings_args
+from cli.args import add_settings_args, count, port, positive
 from cli.lab_extra import missing_lab
 from settings import Settings
 
@@ -19,16 +19,16 @@ def register(p: argparse.ArgumentParser) -> None:
     cal = p.add_subparsers(dest="calibrate", required=True, metavar="HOW")
     c = cal.add_parser("aruco", help="from the board's ArUco markers 100-103")
     add_settings_args(c)
-    c.add_argument("--samples", type=int, default=None, help="poses per marker (default 20)")
+    c.add_argument("--samples", type=count, default=None, help="poses per marker (default 20)")
     c.add_argument(
-        "--timeout", type=float, default=None, help="seconds to see all markers (default 30)"
+        "--timeout", type=positive, default=None, help="seconds to see all markers (default 30)"
     )
     c.add_argument("--json", action="store_true", help="print the result as the last line")
     c.add_argument("--out", default=None, help="workspace file (default workspace.file)")
     c.add_argument("--csv", default=None, help="reference CSV (default: the file's .csv)")
     c = cal.add_parser("web", help="serve a page to click the table's corners")
     add_settings_args(c)
-    c.add_argument("--port", type=int, default=None, help="default 8090; 0 = any free port")
+    c.add_argument("--port", type=port, default=None, help="default 8090; 0 = any free port")
     c.add_argument("--host", default=None, help="default 127.0.0.1")
     c.add_argument("--out", default=None, help="workspace file (default workspace.file)")
 

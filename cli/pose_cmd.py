@@ -76,7 +76,12 @@ def run_pose(settings: Settings, args: argparse.Namespace) -> int:
         return 3
     if args.out:
         drawn = draw_people(rgb, people)
-        if not cv2.imwrite(args.out, np.ascontiguousarray(drawn[:, :, ::-1])):
+        try:
+            written = cv2.imwrite(args.out, np.ascontiguousarray(drawn[:, :, ::-1]))
+        except cv2.error:  # no writer for that file name's extension
+            print(f"deixis pose: cannot write {args.out}: use a .png or .jpg name", file=sys.stderr)
+            return 2
+        if not written:
             print(f"deixis pose: cannot write {args.out}", file=sys.stderr)
             return 2
     report = {

@@ -85,7 +85,11 @@ def _run_jobs(jobs: list[Job], check: bool) -> int:
                 print(f"{what} in {directory} is up to date")
         return code
     for what, directory, _, write in jobs:
-        paths = write(directory)
+        try:
+            paths = write(directory)
+        except OSError as exc:
+            print(f"deixis schema: cannot write {what} to {directory}: {exc}", file=sys.stderr)
+            return 1
         print(f"wrote {len(paths)} {what} files to {directory}", file=sys.stderr)
     return 0
 

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from cli.args import positive
 from cli.task_judge import TaskJudge, watch_tasks
 from cli.truth_errors import TruthErrors
 from schemas import keys
@@ -250,7 +251,7 @@ def run_up(settings: Settings, args: argparse.Namespace) -> int:
 
 
 def register(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    p.add_argument("--seconds", type=positive, default=None, help="stop after this long")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     p.add_argument("--quiet", action="store_true", help="no periodic progress lines")
 

@@ -139,6 +139,8 @@ def load_settings(
         tree: dict[str, Any] = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise SettingsError(f"cell file {path} is not valid TOML: {exc}") from exc
+    except OSError as exc:
+        raise SettingsError(f"cell file {path} cannot be read: {exc.strerror or exc}") from exc
     move_old_keys(tree, f"cell file {path}")
     for dotted, value, origin in _env_overrides(env):
         _assign(tree, _renamed(dotted), value, origin)

@@ -49,6 +49,7 @@ from schemas.pose import People2D
 from schemas.status import ServiceStatus
 from services.launch import LocalCell
 from services.pose.backends import NAMES as BACKEND_NAMES
+from services.pose.backends import BackendError
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
 from settings import Settings, SettingsError, load_settings
@@ -447,7 +448,11 @@ def human(report: dict[str, Any]) -> str:
 def run_bench(settings: Settings, args: argparse.Namespace) -> int:
     which = args.bench or "all"
     if which == "pose":
-        report = bench_pose(settings, args)
+        try:
+            report = bench_pose(settings, args)
+        except BackendError as exc:  # an unknown backend, a missing or unloadable model
+            print(f"deixis bench pose: {exc}", file=sys.stderr)
+            return 3
         print(dumps(report) if args.json else "\n".join(f"{k}: {v}" for k, v in report.items()))
         return 0
     if which not in ("all", "pipeline"):
@@ -459,7 +464,11 @@ def run_bench(settings: Settings, args: argparse.Namespace) -> int:
         print(f"deixis bench: {exc}", file=sys.stderr)
         return 1
     if which == "all" and report["pose_backend"] == "simulated":
-        report["pose_model_inference_ms"] = model_inference(args, bench_overrides(args))
+        try:
+            report["pose_model_inference_ms"] = model_inference(args, bench_overrides(args))
+        except BackendError as exc:
+            print(f"deixis bench: the in-process pose model: {exc}", file=sys.stderr)
+            return 3
     print(dumps(report) if args.json else human(report), flush=True)
     failed = {n: c for n, c in report["exit_codes"].items() if c != 0}
     if failed:

@@ -34,18 +34,22 @@ def run_board(settings: Settings, args: argparse.Namespace) -> int:
     except AttributeError:
         print(f"deixis board: unknown ArUco dictionary {board.dictionary!r}", file=sys.stderr)
         return 2
-    out.parent.mkdir(parents=True, exist_ok=True)
     size = f"{drawing.width_m * 100:g} x {drawing.height_m * 100:g} cm"
-    if suffix == ".pdf":
-        write_pdf(out, drawing, args.tile)
-        how = f"tiled on {args.tile.upper()} sheets" if args.tile else "one page at true size"
-        print(f"deixis board: wrote {out} ({args.kind}, {size}, {how})")
-    else:
-        dpi = float(args.dpi) if args.dpi is not None else DEFAULT_DPI
-        try:
-            write_png(out, drawing, dpi)
-        except ValueError as exc:
-            print(f"deixis board: {exc}", file=sys.stderr)
-            return 2
-        print(f"deixis board: wrote {out} ({args.kind}, {size} at {dpi:g} dpi)")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if suffix == ".pdf":
+            write_pdf(out, drawing, args.tile)
+            how = f"tiled on {args.tile.upper()} sheets" if args.tile else "one page at true size"
+            print(f"deixis board: wrote {out} ({args.kind}, {size}, {how})")
+        else:
+            dpi = float(args.dpi) if args.dpi is not None else DEFAULT_DPI
+            try:
+                write_png(out, drawing, dpi)
+            except ValueError as exc:
+                print(f"deixis board: {exc}", file=sys.stderr)
+                return 2
+            print(f"deixis board: wrote {out} ({args.kind}, {size} at {dpi:g} dpi)")
+    except OSError as exc:
+        print(f"deixis board: cannot write {out}: {exc}", file=sys.stderr)
+        return 1
     return 0
