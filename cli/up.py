@@ -121,7 +121,7 @@ class UpRun:
             loop.call_later(self.args.seconds, stop.set)
         await self.cell.start(list(s.services))
         print(
-            f"deixis up: cell {s.cell}, services {', '.join(s.services)}; "
+            f"deixis up: cell {s.cell}, services {', '.join(s.services) or '(none)'}; "
             + (f"hub {s.zenoh.hub}" if hub is not None else f"router {s.zenoh.connect}")
             + (
                 f"; stopping after {self.args.seconds:g} s"

@@ -185,6 +185,10 @@ async def calibrate_web(settings: Settings, args: argparse.Namespace) -> int:
         except OSError as exc:
             print(f"calibrate web: cannot listen on {host}:{port}: {exc}", file=sys.stderr)
             return 1
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
         bound = runner.addresses[0][1] if runner.addresses else port
         print(f"calibrate web: open http://{host}:{bound}/ (Ctrl-C stops)", flush=True)
         print(f"calibrate web: Save writes {cal.out}", file=sys.stderr, flush=True)
@@ -196,10 +200,6 @@ async def calibrate_web(settings: Settings, args: argparse.Namespace) -> int:
                 file=sys.stderr,
                 flush=True,
             )
-        stop = asyncio.Event()
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, stop.set)
         await stop.wait()
         return 0
     finally:

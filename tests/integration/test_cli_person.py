@@ -279,3 +279,24 @@ def test_calibrate_writes_beside_the_users_cell_or_in_the_state_directory_never_
     assert f'workspace.file = "{cells / "mycell.workspace.json"}"' in users.stdout
     assert list(here.iterdir()) == []
     assert not list(DEFAULT_CELL_FILE.parent.glob("*workspace*"))
+
+
+def test_calibrate_web_with_nothing_running_says_so_keeps_serving_and_names_its_file(
+    tmp_path: Path,
+) -> None:
+    port = free_port()
+    env = dict(_nothing_at(port), DEIXIS_STATE_DIR=str(tmp_path))
+    web = start_deixis("calibrate", "web", "--port", "0", env=env)
+    try:
+        saves, _ = _first_stderr_line(web, 60)
+        said, took = _first_stderr_line(web, 10)  # after the page is up
+        assert web.poll() is None, "the page stopped instead of waiting for the camera"
+    finally:
+        code, out, err = stop_deixis(web)
+    assert saves.strip() == f"calibrate web: Save writes {tmp_path / 'demo' / 'workspace.json'}"
+    assert said.startswith(
+        f"calibrate web: no Zenoh router or peer reachable at tcp/127.0.0.1:{port}"
+    ), said + err
+    assert took <= OWN_WAIT_S, f"said {took:.2f} s after the page was up"
+    assert "open http://127.0.0.1:" in out
+    assert code == 0, err

@@ -9,6 +9,7 @@ import pytest
 import zenoh
 
 from cli.echo import check_keyexpr
+from cli.main import build_parser
 from cli.router_cmd import DEFAULT_LISTEN, describe, listen_endpoints, router_config
 from services.runtime.session import free_neighbour, unreachable, zenoh_reason
 from settings import SettingsError, load_settings
@@ -43,6 +44,11 @@ def test_the_router_listens_on_all_interfaces_by_default_and_says_so() -> None:
     assert describe("tcp/127.0.0.1:7450") == "tcp/127.0.0.1:7450 (this machine only)"
     assert describe("tcp/[::1]:7450") == "tcp/[::1]:7450 (this machine only)"
     assert describe("tcp/192.0.2.4:7447") == "tcp/192.0.2.4:7447"
+    router = build_parser(full=False, only="router")
+    help_text = " ".join(
+        router._subparsers._group_actions[0].choices["router"].format_help().split()
+    )
+    assert "else tcp/0.0.0.0:7447 (all interfaces)" in help_text
 
 
 def test_the_router_takes_the_cells_hub_only_when_the_cell_names_it() -> None:
