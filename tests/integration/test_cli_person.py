@@ -54,10 +54,24 @@ def _startup_s(env: dict[str, str], module: str) -> float:
     return time.monotonic() - t0
 
 
-def _deadline_s(env: dict[str, str], module: str) -> float:
+class Deadline:
     """Within 2 s, or, on a machine so loaded that starting Python alone takes longer, within
-    that start plus the command's own waiting."""
-    return max(2.0, _startup_s(env, module) + OWN_WAIT_S)
+    that start plus the command's own waiting. The start is timed before and after the command
+    (the load of a shared machine drifts) and the slower one counts."""
+
+    def __init__(self, env: dict[str, str], module: str) -> None:
+        self.env, self.module = env, module
+        self.before = _startup_s(env, module)
+
+    def check(self, took: float, what: str) -> None:
+        if took <= max(2.0, self.before + OWN_WAIT_S):
+            return
+        after = _startup_s(self.env, self.module)
+        deadline = max(2.0, max(self.before, after) + OWN_WAIT_S)
+        assert took <= deadline, (
+            f"{what} after {took:.2f} s (deadline {deadline:.2f} s; Python starts in "
+            f"{self.before:.2f} s before, {after:.2f} s after)"
+        )
 
 
 def _first_stderr_line(proc: subprocess.Popen[str], timeout: float) -> tuple[str, float]:
@@ -113,7 +127,7 @@ def test_echo_with_nothing_running_says_so_within_2_s_and_joins_a_router_that_co
 ) -> None:
     port = free_port()
     env = _nothing_at(port)
-    deadline = _deadline_s(env, "cli.echo")
+    deadline = Deadline(env, "cli.echo")
     echo = start_deixis("echo", "deixis/**", env=env)
     router: subprocess.Popen[str] | None = None
     try:
@@ -122,7 +136,7 @@ def test_echo_with_nothing_running_says_so_within_2_s_and_joins_a_router_that_co
             f"deixis echo: no Zenoh router or peer reachable at tcp/127.0.0.1:{port}: "
             "start `deixis up` or a router, or set zenoh.connect"
         ), line
-        assert took <= deadline, f"said after {took:.2f} s (deadline {deadline:.2f} s)"
+        deadline.check(took, "echo said it")
         assert echo.poll() is None, "echo gave up instead of waiting for a router"
         router = start_deixis("router", "--listen", f"tcp/127.0.0.1:{port}", env=env)
         joined, _ = _first_stderr_line(echo, 30)
@@ -152,10 +166,18 @@ def test_echo_refuses_a_bad_key_expression_in_one_line() -> None:
 @pytest.mark.parametrize(
     ("args", "module", "prefix"),
     [
-        (["task", "pick"], "cli.task_cmd", "deixis task"),
+        (["task", "pick", "--wait", "30"], "cli.task_cmd", "deixis task"),
         (["say", "pick the big bolt"], "cli.say_cmd", "deixis say"),
-        (["health", "pointer"], "cli.health", "deixis health: pointer is not healthy"),
-        (["calibrate", "aruco"], "services.calibrate.aruco_cmd", "calibrate aruco"),
+        (
+            ["health", "pointer", "--timeout", "30"],
+            "cli.health",
+            "deixis health: pointer is not healthy",
+        ),
+        (
+            ["calibrate", "aruco", "--timeout", "30"],
+            "services.calibrate.aruco_cmd",
+            "calibrate aruco",
+        ),
     ],
     ids=["task", "say", "health", "calibrate-aruco"],
 )
@@ -164,7 +186,7 @@ def test_client_commands_with_nothing_running_exit_1_within_2_s(
 ) -> None:
     port = free_port()
     env = _nothing_at(port)
-    deadline = _deadline_s(env, module)
+    deadline = Deadline(env, module)
     proc = start_deixis(*args, env=env)
     line, took = _first_stderr_line(proc, 60)
     _, rest = proc.communicate(timeout=30)
@@ -172,17 +194,17 @@ def test_client_commands_with_nothing_running_exit_1_within_2_s(
     _one_line(line + rest)
     assert line.startswith(f"{prefix}: "), line
     assert f"no Zenoh router or peer reachable at tcp/127.0.0.1:{port}" in line, line
-    assert took <= deadline, f"{args[0]} said it after {took:.2f} s (deadline {deadline:.2f} s)"
+    deadline.check(took, f"{args[0]} said it")
 
 
 def test_task_with_no_orchestrator_says_so_at_once_and_sends_nothing(net: Net, hub: object) -> None:
-    deadline = _deadline_s(net.env, "cli.task_cmd")
+    deadline = Deadline(net.env, "cli.task_cmd")
     task = start_deixis("task", "pick", "--wait", "1", env=net.env)
     line, took = _first_stderr_line(task, 30)
     out, err = task.communicate(timeout=30)
     assert "no orchestrator serves tasks in cell 'demo'" in line, line + err
     assert "deixis/demo/orchestrator/_action/alive/*" in line and "waiting up to 1 s" in line
-    assert took <= deadline, f"said after {took:.2f} s (deadline {deadline:.2f} s)"
+    deadline.check(took, "task said it")
     assert task.returncode == 1
     assert "start one (`deixis up`, or `deixis run orchestrator`)" in _one_line(err)
     assert out == ""  # no goal was sent, so there is no outcome
