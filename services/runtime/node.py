@@ -104,7 +104,8 @@ class Node:
         session: zenoh.Session | None = None,
         manifest: Manifest | None = None,
     ) -> None:
-        """`announce=False` for command-line tools: no liveliness token, no status key.
+        """`announce=False` for command-line tools: no liveliness token, no status key, and a
+        session that opens without waiting out Zenoh's multicast scouting delay.
 
         `session`: one already open (the lifecycle opens it, retrying an absent router).
         `manifest`: the service's declared keys, to check every declaration against.
@@ -129,7 +130,7 @@ class Node:
         self.declarations: dict[Declared, bool] = {}
         self._queries: set[asyncio.Task[None]] = set()
         self.session: zenoh.Session = (
-            session if session is not None else open_session(settings.zenoh)
+            session if session is not None else open_session(settings.zenoh, tool=not announce)
         )
         self._closed = False
         self._ready = asyncio.Event()

@@ -21,8 +21,11 @@ log = logging.getLogger(__name__)
 
 #: How long a command-line tool waits for its first router or peer, after the session opened,
 #: before it says none answers. A peer's open returns once it reached a router, or after Zenoh's
-#: scouting delay (0.5 s) when it reached none; this is the margin for a slow handshake.
+#: scouting delay when it reached none; this is the margin for a slow handshake.
 LINK_WAIT_S = 0.5
+#: A tool's scouting delay without multicast scouting (Zenoh's default, 500 ms, is for finding
+#: peers by multicast): the open that reached nothing returns sooner, to say so sooner.
+TOOL_SCOUTING_DELAY_MS = 100
 _RUST_SOURCE = re.compile(r"\s*\bat /\S+?\.rs:\d+\.?")
 _JSON5_MESSAGE = re.compile(r'msg: "(.*?)", location')
 _PARSE_ERROR = re.compile(r"-->\s*(\d+:\d+).*\n\s*=\s*([^\n]+)", re.S)
@@ -40,8 +43,13 @@ def zenoh_reason(exc: BaseException) -> str:
     return " ".join(_RUST_SOURCE.sub("", text).split())
 
 
-def build_config(settings: ZenohSettings, *, listen: list[str] | None = None) -> zenoh.Config:
-    """Zenoh config: the file named by settings (or ZENOH_CONFIG) first, then our settings on top."""
+def build_config(
+    settings: ZenohSettings, *, listen: list[str] | None = None, tool: bool = False
+) -> zenoh.Config:
+    """Zenoh config: the file named by settings (or ZENOH_CONFIG) first, then our settings on top.
+
+    `tool`: a command-line tool's session, which shortens the scouting delay when there is no
+    multicast scouting to wait for."""
     if settings.config_file:
         path = Path(settings.config_file)
         if not path.is_file():
@@ -58,6 +66,8 @@ def build_config(settings: ZenohSettings, *, listen: list[str] | None = None) ->
     conf.insert_json5("connect/endpoints", json.dumps(settings.connect))
     conf.insert_json5("listen/endpoints", json.dumps(endpoints))
     conf.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
+    if tool and not settings.multicast_scouting:
+        conf.insert_json5("scouting/delay", json.dumps(TOOL_SCOUTING_DELAY_MS))
     if settings.mode == "peer":
         # Keep retrying the hub: services may start before `deixis up`'s hub or a router.
         conf.insert_json5(
@@ -119,9 +129,11 @@ def connect_endpoints(settings: ZenohSettings) -> list[str]:
     return list(settings.connect)
 
 
-def open_session(settings: ZenohSettings, *, listen: list[str] | None = None) -> zenoh.Session:
-    """Open the session; a failure names the endpoints tried."""
-    conf = build_config(settings, listen=listen)
+def open_session(
+    settings: ZenohSettings, *, listen: list[str] | None = None, tool: bool = False
+) -> zenoh.Session:
+    """Open the session; a failure names the endpoints tried. `tool`: see build_config."""
+    conf = build_config(settings, listen=listen, tool=tool)
     try:
         session = zenoh.open(conf)
     except Exception as exc:

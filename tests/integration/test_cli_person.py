@@ -29,7 +29,7 @@ from tests.conftest import (
 pytestmark = pytest.mark.integration
 
 #: What the commands themselves may add to their start-up before saying nothing answers: the
-#: session's open (Zenoh's 0.5 s scouting delay) and LINK_WAIT_S, with a margin for load.
+#: session's open (a tool's 0.1 s scouting delay) and LINK_WAIT_S, with a margin for load.
 OWN_WAIT_S = 1.5
 
 
