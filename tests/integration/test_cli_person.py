@@ -16,15 +16,9 @@ from pathlib import Path
 import pytest
 
 from settings.load import DEFAULT_CELL_FILE
-from tests.conftest import (
-    ROOT,
-    Net,
-    deixis_cmd,
-    free_port,
-    run_deixis,
-    start_deixis,
-    stop_deixis,
-)
+from tests.helpers.net import Net, free_port
+from tests.helpers.paths import ROOT
+from tests.helpers.processes import deixis_cmd, run_deixis, start_deixis, stop_deixis
 
 pytestmark = pytest.mark.integration
 

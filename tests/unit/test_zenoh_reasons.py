@@ -3,14 +3,15 @@ on real zenoh objects."""
 
 from __future__ import annotations
 
+import argparse
 import socket
 
 import pytest
 import zenoh
 
 from cli.echo import check_keyexpr
-from cli.main import build_parser
 from cli.router_cmd import DEFAULT_LISTEN, describe, listen_endpoints, router_config
+from cli.router_cmd import register as register_router
 from services.runtime.session import free_neighbour, unreachable, zenoh_reason
 from settings import SettingsError, load_settings
 from settings.zenoh import ZenohSettings
@@ -44,10 +45,9 @@ def test_the_router_listens_on_all_interfaces_by_default_and_says_so() -> None:
     assert describe("tcp/127.0.0.1:7450") == "tcp/127.0.0.1:7450 (this machine only)"
     assert describe("tcp/[::1]:7450") == "tcp/[::1]:7450 (this machine only)"
     assert describe("tcp/192.0.2.4:7447") == "tcp/192.0.2.4:7447"
-    router = build_parser(full=False, only="router")
-    help_text = " ".join(
-        router._subparsers._group_actions[0].choices["router"].format_help().split()
-    )
+    router = argparse.ArgumentParser(prog="deixis router")
+    register_router(router)
+    help_text = " ".join(router.format_help().split())
     assert "else tcp/0.0.0.0:7447 (all interfaces)" in help_text
 
 
