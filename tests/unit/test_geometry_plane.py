@@ -62,6 +62,9 @@ def test_fit_recovers_plane_and_faces_camera(seed: int, n: int, noise: float) ->
     u /= np.linalg.norm(u)
     v = np.cross(normal, u)
     coords = rng.uniform(-0.4, 0.4, (n, 2))
+    # Nearly collinear draws (three points on a line, give or take) pin down no plane: with noise
+    # their fit may tilt through the true centre. A table's corners are never like that.
+    assume(float(np.linalg.svd(coords - coords.mean(axis=0), compute_uv=False)[-1]) > 0.05)
     offsets = rng.normal(0.0, 1.0, n) * noise
     pts = centre + coords[:, :1] * u + coords[:, 1:] * v + offsets[:, None] * normal
     plane = fit_plane(pts)
