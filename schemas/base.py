@@ -3,14 +3,55 @@
 from __future__ import annotations
 
 import time
-from typing import Annotated, ClassVar, Literal
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializationInfo,
+    SerializerFunctionWrapHandler,
+    ValidatorFunctionWrapHandler,
+    WrapSerializer,
+    WrapValidator,
+)
+from pydantic.fields import FieldInfo
 
 #: A float that must be finite: NaN and infinity never cross the wire.
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Vec3 = tuple[Finite, Finite, Finite]
 Quaternion = tuple[Finite, Finite, Finite, Finite]
+
+
+def _blob_in(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
+    """A memoryview stays one (a received frame's arrays are views into its payload)."""
+    if not isinstance(value, memoryview):
+        return handler(value)  # bytes as pydantic validates them (bytearray and str converted)
+    if not value.c_contiguous:
+        raise ValueError("a memoryview must be C-contiguous")
+    if value.ndim != 1 or value.format != "B":
+        value = value.cast("B")  # len() is then the size in bytes
+    return value.toreadonly()
+
+
+def _blob_out(value: Any, handler: SerializerFunctionWrapHandler, info: SerializationInfo) -> Any:
+    """Python dumps keep the view (the encoder splices it); JSON dumps see its bytes."""
+    if isinstance(value, memoryview):
+        return value if info.mode == "python" else handler(value.tobytes())
+    return handler(value)
+
+
+def is_blob(field: FieldInfo) -> bool:
+    """Whether a model field is a `Blob` (the codec splices and views those)."""
+    return any(getattr(meta, "func", None) is _blob_in for meta in field.metadata)
+
+
+if TYPE_CHECKING:
+    Blob = bytes | memoryview
+else:
+    #: Binary data: bytes, or a read-only byte memoryview into a buffer it keeps alive.
+    #: Validated as bytes otherwise, and `bytes` in the JSON Schema.
+    Blob = Annotated[bytes, WrapValidator(_blob_in), WrapSerializer(_blob_out)]
 
 #: A hand, as every message, key and setting names it.
 Hand = Literal["left", "right"]

@@ -7,7 +7,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from schemas.base import Finite, Message, Model
+from schemas.base import Blob, Finite, Message, Model
 
 
 class DistortionModel(StrEnum):
@@ -52,7 +52,7 @@ class Image(Model):
     encoding: ImageEncoding
     width: int = Field(gt=0)
     height: int = Field(gt=0)
-    data: bytes
+    data: Blob
 
     @model_validator(mode="after")
     def _size_matches(self) -> Image:

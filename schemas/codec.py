@@ -1,17 +1,23 @@
 """msgpack codec: named-field maps, validated both ways, schema id in the Zenoh encoding.
 
 Decoding never raises anything but `DecodeError`, whose `kind` is what services count.
+Messages with `Blob` fields (frames) take `schemas.binpack`: the same bytes on the wire, their
+arrays copied once on encode and not at all on decode.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import types
+import typing
 from typing import Any, TypeVar
 
 import msgpack
 from pydantic import ValidationError
 
-from schemas.base import Message
+from schemas import binpack
+from schemas.base import Message, Model, is_blob
 
 MSGPACK_MIME = "application/msgpack"
 #: Encodings that say nothing about the payload (a plain put from any client): decode and see.
@@ -57,7 +63,32 @@ def encode(msg: Message) -> tuple[bytes, str]:
         type(msg).model_validate(data)
     except ValidationError as exc:
         raise EncodeError(f"{type(msg).__name__} does not validate: {exc}") from exc
-    return packb(data), encoding_of(type(msg))
+    layout = blob_layout(type(msg))
+    payload = binpack.packb(data, _default, layout) if layout else packb(data)
+    return payload, encoding_of(type(msg))
+
+
+@functools.cache
+def blob_layout(cls: type[Model]) -> binpack.Layout:
+    """Where a model's `Blob` fields sit in its dump ({} when it has none), from its fields.
+
+    Fields and nested models (optional or in unions) are followed; blobs inside lists are not,
+    msgpack packs those.
+    """
+    layout: dict[str, binpack.Layout | None] = {}
+    for name, field in cls.model_fields.items():
+        if is_blob(field):
+            layout[name] = None
+            continue
+        annotation = field.annotation
+        union = typing.get_origin(annotation) in (typing.Union, types.UnionType)
+        for arg in typing.get_args(annotation) if union else (annotation,):
+            if isinstance(arg, type) and issubclass(arg, Model):
+                inner = blob_layout(arg)
+                if inner:  # a union of models: the places of all their blobs
+                    known = layout.get(name)
+                    layout[name] = {**known, **inner} if known else inner
+    return layout
 
 
 def packb(data: Any) -> bytes:
@@ -72,9 +103,14 @@ def _default(obj: Any) -> Any:
     raise TypeError(f"cannot pack {type(obj).__name__}")
 
 
-def unpackb(payload: bytes) -> Any:
-    """msgpack to Python, as a `DecodeError('not_msgpack')` when it is not msgpack."""
+def unpackb(payload: bytes, views: bool = False) -> Any:
+    """msgpack to Python, as a `DecodeError('not_msgpack')` when it is not msgpack.
+
+    `views`: bin values become read-only memoryviews into `payload` instead of copies.
+    """
     try:
+        if views:
+            return binpack.unpack_views(payload)
         return msgpack.unpackb(payload, raw=False, strict_map_key=True)
     except Exception as exc:  # msgpack raises several unrelated types
         raise DecodeError("not_msgpack", f"{type(exc).__name__}: {exc}") from exc
@@ -92,7 +128,7 @@ def decode(payload: bytes, cls: type[M], encoding: str | None = None) -> M:
             raise DecodeError(
                 "wrong_version", f"expected {cls.schema_id()}, got deixis.{name}/{version}"
             )
-    data = unpackb(payload)
+    data = unpackb(payload, views=bool(blob_layout(cls)))
     if not isinstance(data, dict):
         raise DecodeError("wrong_schema", f"expected a map, got {type(data).__name__}")
     try:

@@ -49,20 +49,29 @@ def depth_array(image: Image) -> NDArray[np.uint16]:
     return np.frombuffer(image.data, "<u2").reshape(image.height, image.width)
 
 
+def _view(array: NDArray[np.generic]) -> memoryview:
+    """A read-only byte view of the array (copied only when not C-contiguous): the encoder
+    copies it once, into the payload."""
+    return np.ascontiguousarray(array).data.cast("B").toreadonly()
+
+
 def rgb_image(array: NDArray[np.uint8]) -> Image:
+    """An rgb8 image that shares the array's memory: do not write into the array while the
+    message is in use (the camera encodes and publishes it at once)."""
     if array.ndim != 3 or array.shape[2] != 3 or array.dtype != np.uint8:
         raise ValueError(f"expected (H, W, 3) uint8, got {array.shape} {array.dtype}")
-    return Image(encoding="rgb8", width=array.shape[1], height=array.shape[0], data=array.tobytes())
+    return Image(encoding="rgb8", width=array.shape[1], height=array.shape[0], data=_view(array))
 
 
 def depth_image(array: NDArray[np.uint16]) -> Image:
+    """A z16 image that shares the array's memory (little-endian arrays), as `rgb_image`."""
     if array.ndim != 2 or array.dtype != np.uint16:
         raise ValueError(f"expected (H, W) uint16, got {array.shape} {array.dtype}")
     return Image(
         encoding="z16",
         width=array.shape[1],
         height=array.shape[0],
-        data=array.astype("<u2", copy=False).tobytes(),
+        data=_view(array.astype("<u2", copy=False)),
     )
 
 
