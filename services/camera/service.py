@@ -9,7 +9,7 @@ import time
 from schemas import keys
 from schemas.camera import CameraInfo, Frame
 from services.camera.senses_publisher import SimSession
-from services.camera.sources.base import FrameSource, SourceEnded, SourceError
+from services.camera.sources.base import Capture, FrameSource, SourceEnded, SourceError
 from services.camera.sources.synthetic import SyntheticSource, truth_message
 from services.camera.table import SourceTable
 from services.runtime.images import depth_image, rgb_image
@@ -84,6 +84,22 @@ async def main(node: Node) -> None:
         if isinstance(source, SyntheticSource)
         else None
     )
+
+    def capture_and_publish(seq: int) -> Capture:
+        """Read and publish in the capture thread: no hand-over to the loop between the
+        capture stamp and the put (the Frame hop)."""
+        capture = source.read()
+        frame = Frame(
+            camera_id=cam.id,
+            seq=seq,
+            stamp=capture.stamp,
+            info=info,
+            color=rgb_image(capture.color),
+            depth=None if capture.depth is None else depth_image(capture.depth),
+        )
+        frame_pub.put_threadsafe(frame)
+        return capture
+
     rate = RateMeter()
     skipped = 0
     start = time.monotonic()
@@ -105,22 +121,13 @@ async def main(node: Node) -> None:
                         node.drop("camera_behind", behind)
                 source.seek(seq)
             try:
-                capture = await asyncio.to_thread(source.read)
+                capture = await asyncio.to_thread(capture_and_publish, seq)
             except SourceEnded:
                 log.info("camera %s: end of recording after %d frames", cam.id, seq)
                 return
             except SourceError as exc:
                 raise ServiceFatal(f"camera {cam.id}: {exc}") from exc
             stamp = capture.stamp
-            frame = Frame(
-                camera_id=cam.id,
-                seq=seq,
-                stamp=stamp,
-                info=info,
-                color=rgb_image(capture.color),
-                depth=None if capture.depth is None else depth_image(capture.depth),
-            )
-            frame_pub.put(frame)
             sim = capture.extra.get("sim")
             if truth_pub is not None and sim is not None:
                 truth_pub.put(truth_message(sim, cam.id, stamp))

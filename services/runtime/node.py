@@ -74,15 +74,32 @@ class Publisher:
         self._typed = False
 
     def put(self, msg: Message) -> None:
+        self._note(type(msg))
+        self.put_raw(*encode(msg))
+
+    def put_threadsafe(self, msg: Message) -> None:
+        """`put` from a worker thread (a capture thread publishes as soon as it has a frame,
+        without waiting for the loop); the note and the count are made on the loop."""
+        self._send(*encode(msg))
+        call_soon(self._node.loop, self._sent_from_thread, type(msg))
+
+    def _note(self, cls: type[Message]) -> None:
         if not self._typed:  # the message type is known from the first put
             self._typed = True
-            self._node.note("publish", self.key, message=type(msg))
-        payload, encoding = encode(msg)
-        self._zpub.put(payload, encoding=zenoh.Encoding(encoding))
-        self._node.counters.published[self.key] += 1
+            self._node.note("publish", self.key, message=cls)
+
+    def _sent_from_thread(self, cls: type[Message]) -> None:
+        self._note(cls)
+        self._count()
 
     def put_raw(self, payload: bytes, encoding: str) -> None:
+        self._send(payload, encoding)
+        self._count()
+
+    def _send(self, payload: bytes, encoding: str) -> None:
         self._zpub.put(payload, encoding=zenoh.Encoding(encoding))
+
+    def _count(self) -> None:
         self._node.counters.published[self.key] += 1
 
     def has_subscribers(self) -> bool:
