@@ -36,6 +36,7 @@ from services.runtime.counters import Counters
 from services.runtime.logs import RateLimitedLog
 from services.runtime.manifest import Declared, Manifest, Role
 from services.runtime.session import open_session
+from services.runtime.shm import ShmWriter
 from settings import Settings
 
 M = TypeVar("M", bound=Message)
@@ -97,7 +98,7 @@ class Publisher:
         self._count()
 
     def _send(self, payload: bytes, encoding: str) -> None:
-        self._zpub.put(payload, encoding=zenoh.Encoding(encoding))
+        self._zpub.put(self._node.shm.payload(payload), encoding=zenoh.Encoding(encoding))
 
     def _count(self) -> None:
         self._node.counters.published[self.key] += 1
@@ -149,6 +150,7 @@ class Node:
         self.session: zenoh.Session = (
             session if session is not None else open_session(settings.zenoh, tool=not announce)
         )
+        self.shm = ShmWriter(settings.zenoh.shared_memory)
         self._closed = False
         self._ready = asyncio.Event()
         self._status_pub = (
