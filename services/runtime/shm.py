@@ -27,9 +27,13 @@ POOL_MIN_BYTES = 16 * 1024 * 1024
 class ShmWriter:
     """One shared-memory provider per node, made on the first large payload; thread-safe."""
 
-    def __init__(self, enabled: bool, min_bytes: int = MIN_BYTES) -> None:
+    def __init__(
+        self, enabled: bool, min_bytes: int = MIN_BYTES, pool_bytes: int | None = None
+    ) -> None:
+        """`pool_bytes`: the pool's size; by default sized from the first large payload."""
         self.enabled = enabled
         self.min_bytes = min_bytes
+        self._pool_request = pool_bytes
         self.written = 0
         self.fallbacks = 0  # large payloads sent as bytes: the pool was full
         self._provider: zenoh.shm.ShmProvider | None = None
@@ -55,7 +59,7 @@ class ShmWriter:
     def _make(self, size: int) -> zenoh.shm.ShmProvider | None:
         with self._lock:
             if self._provider is None and self.enabled:
-                pool = max(POOL_MIN_BYTES, POOL_PAYLOADS * size)
+                pool = self._pool_request or max(POOL_MIN_BYTES, POOL_PAYLOADS * size)
                 try:
                     self._provider = zenoh.shm.ShmProvider.default_backend(pool)
                     self._pool_bytes = pool
