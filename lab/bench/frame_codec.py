@@ -1,11 +1,14 @@
-"""The Frame hop's steps in one process: build, encode, ZBytes, to_bytes, decode, per path.
+"""The Frame hop's steps in one process: build, encode, to Zenoh, to_bytes, decode, per path.
 
 Two paths run interleaved on the same 640x480 rgb8 + z16 frame, so a shared machine's load hits
 both alike: `reference` is plain msgpack and pydantic (arrays copied by `tobytes`, dump, second
-validation, `msgpack.packb`; `msgpack.unpackb` copies each bin, then validation), and `deixis`
-is what the camera and the services run (`rgb_image`/`depth_image` views, `schemas.codec`).
-`ZBytes` and `to_bytes` are zenoh-python's copies, the same on both paths. Figures are
-microseconds, the median (and 90th percentile) of `--runs` rounds after a warm-up.
+validation, `msgpack.packb`, `ZBytes(payload)`; `msgpack.unpackb` copies each bin, then
+validation), and `deixis` is what the camera and the services run (`rgb_image`/`depth_image`
+views, `schemas.codec`, the payload written into the node's shared memory). `to_zenoh` leaves
+the put out: a cross-process put copies bytes once more, into the transport's shared memory
+(Zenoh's transport optimization), and copies a shared-memory buffer not at all. `to_bytes` is
+zenoh-python's copy out of the received sample, on both paths. Figures are microseconds, the
+median (and 90th percentile) of `--runs` rounds after a warm-up.
 
 Run as `python -m lab.bench.frame_codec [--runs N] [--json]`.
 """
@@ -28,9 +31,10 @@ from schemas.camera import CameraInfo, DistortionModel, Frame, Image
 from schemas.codec import decode, encode, encoding_of, packb
 from schemas.jsonview import dumps
 from services.runtime.images import color_array, depth_array, depth_image, rgb_image
+from services.runtime.shm import ShmWriter
 
 WIDTH, HEIGHT = 640, 480
-STEPS = ("build", "encode", "zbytes", "to_bytes", "decode")
+STEPS = ("build", "encode", "to_zenoh", "to_bytes", "decode")
 WARMUP_ROUNDS = 20
 
 
@@ -93,10 +97,27 @@ def _deixis_decode(payload: bytes) -> Frame:
     return decode(payload, Frame, encoding_of(Frame))
 
 
-PATHS: dict[str, tuple[Callable[..., Frame], Callable[[Frame], bytes], Callable[[bytes], Frame]]]
-PATHS = {
-    "reference": (_reference_build, _reference_encode, _reference_decode),
-    "deixis": (_deixis_build, _deixis_encode, _deixis_decode),
+_SHM = ShmWriter(True)
+
+
+def _reference_to_zenoh(payload: bytes) -> zenoh.ZBytes:
+    return zenoh.ZBytes(payload)
+
+
+def _deixis_to_zenoh(payload: bytes) -> zenoh.ZBytes:
+    """As `Publisher.put` does: a shared-memory buffer when it can, then no copy into ZBytes."""
+    return zenoh.ZBytes(_SHM.payload(payload))
+
+
+_Path = tuple[
+    Callable[..., Frame],
+    Callable[[Frame], bytes],
+    Callable[[bytes], zenoh.ZBytes],
+    Callable[[bytes], Frame],
+]
+PATHS: dict[str, _Path] = {
+    "reference": (_reference_build, _reference_encode, _reference_to_zenoh, _reference_decode),
+    "deixis": (_deixis_build, _deixis_encode, _deixis_to_zenoh, _deixis_decode),
 }
 
 
@@ -109,14 +130,14 @@ def _round(
     out: dict[str, list[float]],
 ) -> None:
     """One frame through every step, each timed; the arrays are read as pose would."""
-    build, enc, dec = PATHS[path]
+    build, enc, to_zenoh, dec = PATHS[path]
     clock = time.perf_counter
     t0 = clock()
     frame = build(info, rgb, depth, seq)
     t1 = clock()
     payload = enc(frame)
     t2 = clock()
-    zbytes = zenoh.ZBytes(payload)
+    zbytes = to_zenoh(payload)
     t3 = clock()
     received = zbytes.to_bytes()
     t4 = clock()
@@ -155,6 +176,7 @@ def run(runs: int) -> dict[str, Any]:
     same = _reference_encode(frame) == _deixis_encode(frame)
     report: dict[str, Any] = {
         "frame": f"{WIDTH}x{HEIGHT} rgb8 + z16",
+        "shared_memory_puts": _SHM.written,
         "payload_bytes": len(_deixis_encode(frame)),
         "runs": runs,
         "same_bytes": same,
