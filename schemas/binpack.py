@@ -3,8 +3,9 @@
 The wire bytes are exactly msgpack's. `packb` splices each bin value at a known place (a
 message's `Blob` fields) into the payload with one copy; msgpack copies it into a growing buffer,
 then again into the result. `unpack_views` reads a payload with every bin value a read-only
-memoryview into it; msgpack copies each into new bytes. Anything the small reader does not know (ext types) or that is not
-well-formed goes to msgpack itself, so values and errors are msgpack's in every case.
+memoryview into it; msgpack copies each into new bytes. Anything the small reader does not know
+(ext types) or that is not well-formed goes to msgpack itself, so values and errors are msgpack's
+in every case.
 """
 
 from __future__ import annotations
