@@ -15,7 +15,7 @@ from schemas.camera import CameraInfo, Frame
 from services.runtime.bridge import Policy
 from services.runtime.images import color_array, depth_array, depth_image, rgb_image
 from services.runtime.node import Node
-from tests.conftest import Net
+from tests.helpers.net import Net
 
 pytestmark = pytest.mark.integration
 
