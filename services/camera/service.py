@@ -12,6 +12,7 @@ from services.camera.senses_publisher import SimSession
 from services.camera.sources.base import Capture, FrameSource, SourceEnded, SourceError
 from services.camera.sources.synthetic import SyntheticSource, truth_message
 from services.camera.table import SourceTable
+from services.runtime.bridge import off_loop
 from services.runtime.images import depth_image, rgb_image
 from services.runtime.lifecycle import ServiceFatal
 from services.runtime.meters import RateMeter
@@ -48,9 +49,11 @@ def make_source(settings: Settings) -> FrameSource:
 async def main(node: Node) -> None:
     s = node.settings
     cam = s.camera
-    source = make_source(s)
+    # Building the simulated scene takes seconds, a device may take as long to open: off the
+    # loop, so status, liveliness and a stop signal are served meanwhile.
+    source = await off_loop(make_source, s)
     try:
-        info = await asyncio.to_thread(source.open)
+        info = await off_loop(source.open)
     except SourceError as exc:
         raise ServiceFatal(f"camera {cam.id}: {exc}") from exc
     log.info(

@@ -8,6 +8,7 @@ loop, after the queue policy has dropped what would be stale anyway.
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -187,3 +188,31 @@ def call_soon(loop: asyncio.AbstractEventLoop, fn: Callable[..., Any], *args: An
         return True
     except RuntimeError:
         return False
+
+
+async def off_loop(fn: Callable[..., T], *args: Any) -> T:
+    """Run slow blocking start-up work (building a simulated scene, opening a device) on a
+    daemon thread: the loop keeps serving meanwhile, and a stop that comes first is not held up
+    by it (the process exits without joining the thread, as it would for the default executor)."""
+    loop = asyncio.get_running_loop()
+    done: asyncio.Future[T] = loop.create_future()
+
+    def work() -> None:
+        try:
+            result = fn(*args)
+        except BaseException as exc:  # handed to the awaiting coroutine, re-raised there
+            call_soon(loop, _settle, done, None, exc)
+        else:
+            call_soon(loop, _settle, done, result, None)
+
+    threading.Thread(target=work, name=getattr(fn, "__name__", "off_loop"), daemon=True).start()
+    return await done
+
+
+def _settle(future: asyncio.Future[T], result: T | None, exc: BaseException | None) -> None:
+    if future.done():
+        return
+    if exc is not None:
+        future.set_exception(exc)
+    else:
+        future.set_result(result)  # type: ignore[arg-type]
