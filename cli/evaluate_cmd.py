@@ -1,10 +1,11 @@
-"""`deixis evaluate accuracy|pick|place`: the reference's protocols (lab code, the `lab` extra)."""
+"""`deixis evaluate accuracy|pick|place|pose`: the reference's protocols, and a pose backend
+against the simulation's truth (lab code, the `lab` extra)."""
 
 from __future__ import annotations
 
 import argparse
 
-from cli.args import add_settings_args
+from cli.args import add_settings_args, count, positive
 from cli.lab_extra import missing_lab
 from settings import Settings
 
@@ -63,6 +64,20 @@ def register(p: argparse.ArgumentParser) -> None:
     e.add_argument(
         "--hold", type=float, default=None, help="seconds each gesture holds (default from fps)"
     )
+    e.add_argument("--json", action="store_true", help="print the summary JSON as the last line")
+    e.add_argument("--out", default=None, help="write results.json, results.md and PNG plots here")
+    e = ev.add_parser(
+        "pose", help="a pose backend against the simulation's keypoints, per keypoint and phase"
+    )
+    add_settings_args(e)
+    e.add_argument("--backend", default=None, help="pose backend (default the cell's pose.backend)")
+    e.add_argument(
+        "--seconds",
+        type=positive,
+        default=None,
+        help="simulated seconds of the scripted session (default 60)",
+    )
+    e.add_argument("--every", type=count, default=2, help="score every Nth frame (default 2)")
     e.add_argument("--json", action="store_true", help="print the summary JSON as the last line")
     e.add_argument("--out", default=None, help="write results.json, results.md and PNG plots here")
 

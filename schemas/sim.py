@@ -22,7 +22,14 @@ class SimTruth(Message):
     stamp: Finite
     joints: dict[str, Point3] = Field(description="3D joints, camera frame")
     keypoints: dict[str, Keypoint2D] = Field(description="COCO-17 keypoints projected, score 1")
-    visible: dict[str, bool] = Field(default_factory=dict, description="keypoint not occluded")
+    fingertips: dict[str, Keypoint2D] = Field(
+        default_factory=dict,
+        description="the rendered index fingertips (left_index, right_index, as BlazePose names "
+        "them) projected, score 1",
+    )
+    visible: dict[str, bool] = Field(
+        default_factory=dict, description="keypoint or fingertip not occluded"
+    )
     hand: Literal["left", "right"] | None = Field(default=None, description="hand now pointing")
     phase: GesturePhase = "rest"
     gesture_index: int = Field(default=-1, description="index in the script, -1 between gestures")

@@ -1,4 +1,4 @@
-"""`deixis evaluate accuracy|pick|place`: parse the protocol's own arguments, then run it."""
+"""`deixis evaluate accuracy|pick|place|pose`: parse the protocol's own arguments, then run it."""
 
 from __future__ import annotations
 
@@ -16,6 +16,10 @@ def run_evaluate(settings: Settings, args: argparse.Namespace) -> int:
         from lab.evaluate.pick_cmd import run_pick
 
         return run_pick(settings, args)
+    if args.evaluate == "pose":
+        from lab.evaluate.pose_cmd import run_pose_eval
+
+        return run_pose_eval(settings, args)
     from lab.evaluate.place_cmd import run_place
 
     return run_place(settings, args)
