@@ -74,8 +74,8 @@ def test_simulated_backend_scores_at_its_noise(tmp_path: Path) -> None:
         assert data[:8] == PNG and len(data) > 5000, name
     noisy = run_deixis(*args, "--set", "pose.simulated.pixel_noise=6", "--json", timeout=300)
     assert noisy.returncode == 0, noisy.stderr[-3000:]
-    n = last_json_line(noisy.stdout)
-    medians = [n["keypoints"][name]["median_px"] for name in UPPER]
+    wide = last_json_line(noisy.stdout)
+    medians = [wide["keypoints"][name]["median_px"] for name in UPPER]
     assert float(np.median(medians)) == pytest.approx(6.0 * RAYLEIGH_MEDIAN, rel=0.15)
 
 

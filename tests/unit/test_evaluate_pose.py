@@ -52,7 +52,9 @@ def truth(
     return FrameTruth(PersonTruth(points, vis), phase, hand, others)  # type: ignore[arg-type]
 
 
-def shifted(dx: float, dy: float = 0.0, names: tuple[str, ...] = LAYOUT) -> dict[str, tuple]:
+def shifted(
+    dx: float, dy: float = 0.0, names: tuple[str, ...] = LAYOUT
+) -> dict[str, tuple[float, float]]:
     return {k: (TRUE[k][0] + dx, TRUE[k][1] + dy) for k in names}
 
 
