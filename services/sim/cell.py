@@ -36,10 +36,22 @@ F64 = NDArray[np.float64]
 #: Joints published in the truth besides COCO-17.
 EXTRA_JOINTS = ("left_index_tip", "right_index_tip", "neck", "pelvis", "head_top")
 
+#: Keypoints published in the truth besides COCO-17, named as BlazePose names them: the index
+#: fingertips as rendered (services.sim.hand), the points an eye->fingertip ray uses.
+FINGERTIPS = ("left_index", "right_index")
+
 #: How far (m) the rendered surface may lie in front of a joint centre before the joint counts
 #: as occluded: joints sit inside the body, so the visible surface is always somewhat nearer.
+#: A fingertip is the centre of the finger's end, a few millimetres under its skin.
 DEFAULT_OCCLUSION_TOLERANCE_M = 0.10
-OCCLUSION_TOLERANCE_M = {"left_hip": 0.17, "right_hip": 0.17, "left_knee": 0.1, "right_knee": 0.1}
+OCCLUSION_TOLERANCE_M = {
+    "left_hip": 0.17,
+    "right_hip": 0.17,
+    "left_knee": 0.1,
+    "right_knee": 0.1,
+    "left_index": 0.03,
+    "right_index": 0.03,
+}
 
 
 @dataclass(frozen=True)
@@ -60,6 +72,10 @@ class SimTruthData:
     t: float
     bystander_keypoints: dict[str, tuple[float, float]] | None = None
     bystander_visible: dict[str, bool] | None = None
+    #: The operator's rendered index fingertips (`FINGERTIPS`), pixels, and their visibility
+    #: (the wire form's `fingertips`, their visibility in its `visible`).
+    fingertips: dict[str, tuple[float, float]] | None = None
+    fingertips_visible: dict[str, bool] | None = None
 
     def to_message(self, camera_id: str, frame_seq: int, stamp: float) -> SimTruth:
         """The wire form (``schemas.sim.SimTruth``) of this truth for one camera's frame."""
@@ -84,7 +100,10 @@ class SimTruthData:
             stamp=stamp,
             joints={k: Point3.of(frame, v) for k, v in self.joints_camera.items()},
             keypoints={k: Keypoint2D(u=u, v=v, score=1.0) for k, (u, v) in self.keypoints.items()},
-            visible=dict(self.visible),
+            fingertips={
+                k: Keypoint2D(u=u, v=v, score=1.0) for k, (u, v) in (self.fingertips or {}).items()
+            },
+            visible={**self.visible, **(self.fingertips_visible or {})},
             hand=self.hand,
             phase=self.phase,
             gesture_index=self.gesture_index,
@@ -188,6 +207,11 @@ class SimulatedCell:
         out = self._renderer.render(seq, people)
         joints = {k: transform(self._w2c, v) for k, v in pose.joints.items()}
         keypoints, visible = self._keypoints(joints, out)
+        tips = {
+            f"{side}_index": transform(self._w2c, pose.hands[side].index_tip)
+            for side in ("left", "right")
+        }
+        fingertips, fingertips_visible = self._keypoints(tips, out, FINGERTIPS)
         published = {k: joints[k] for k in (*COCO17, *EXTRA_JOINTS)}
         aimed_cam = aimed_wp = hit_cam = hit_wp = None
         if pose.aimed_point is not None:
@@ -224,6 +248,8 @@ class SimulatedCell:
             t=t,
             bystander_keypoints=by_kp,
             bystander_visible=by_vis,
+            fingertips=fingertips,
+            fingertips_visible=fingertips_visible,
         )
         return SimFrame(seq, out.color, out.depth, truth)
 
@@ -232,18 +258,19 @@ class SimulatedCell:
         return self.operator.pose_at(t)
 
     def _keypoints(
-        self, joints: dict[str, F64], out: RenderOutput
+        self, joints: dict[str, F64], out: RenderOutput, names: tuple[str, ...] = COCO17
     ) -> tuple[dict[str, tuple[float, float]], dict[str, bool]]:
-        """COCO-17 pixels of camera-frame joints and whether each is in view and unoccluded."""
+        """Pixels of camera-frame points (COCO-17 joints by default) and whether each is in
+        view and unoccluded."""
         kp: dict[str, tuple[float, float]] = {}
         vis: dict[str, bool] = {}
         w, h = self._intr.width, self._intr.height
-        pts = np.array([joints[name] for name in COCO17])
+        pts = np.array([joints[name] for name in names])
         ahead = pts[:, 2] > 0.05
-        uv = np.full((len(COCO17), 2), np.nan)
+        uv = np.full((len(names), 2), np.nan)
         if np.any(ahead):
             uv[ahead] = project(self._intr, pts[ahead])
-        for i, name in enumerate(COCO17):
+        for i, name in enumerate(names):
             if not ahead[i]:
                 vis[name] = False
                 continue

@@ -9,13 +9,14 @@ Everything is a pure function of (config, t), so any frame can be rendered in an
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import lru_cache
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
 from schemas.sim import GesturePhase
+from services.sim.hand import HandShape, hand_shape
 from services.sim.scene import aim_point_workplane
 from settings.base import Hand, HandChoice, Rgb
 from settings.sim import BystanderConfig, OperatorConfig, SimConfig
@@ -89,6 +90,24 @@ class PersonPose:
     gesture_index: int = -1
     aimed_target: str | None = None
     aimed_point: F64 | None = None
+    #: How far each hand's index finger is extended, 0 (loose fist) to 1 (pointing); rendering
+    #: and the fingertip truth only: the joints do not depend on it.
+    index_extension: dict[str, float] = field(default_factory=dict)
+
+    @cached_property
+    def hands(self) -> dict[str, HandShape]:
+        """Both hands' palm, fingers and rendered index fingertip (world frame), built once
+        for the renderer and the truth."""
+        out: dict[str, HandShape] = {}
+        for side, sign in (("right", 1.0), ("left", -1.0)):
+            out[side] = hand_shape(
+                self.joints[f"{side}_wrist"],
+                self.joints[f"{side}_index_tip"],
+                sign * self.torso_rotation[:, 0],
+                side == "right",
+                self.index_extension.get(side, 0.0),
+            )
+        return out
 
 
 #: Kept as an alias: the operator is the person whose gesture state matters.
@@ -517,6 +536,7 @@ class OperatorModel:
             gesture_index=step.index,
             aimed_target=step.target,
             aimed_point=aim.target,
+            index_extension={step.hand: progress},
         )
 
 

@@ -37,6 +37,9 @@ U16 = NDArray[np.uint16]
 LIGHT_WORLD = np.array([-0.35, -0.55, 1.0]) / np.linalg.norm([-0.35, -0.55, 1.0])
 AMBIENT = 0.38
 DIFFUSE = 0.62
+#: Share of a person's light lost where the surface turns away from the camera (the view
+#: cosine goes to 0 at the silhouette), so limbs, head and fingers read as round.
+SILHOUETTE_FALLOFF = 0.3
 SUPERSAMPLE = 3  # odd, so the centre sub-sample is exactly the pixel centre (depth uses it)
 TEXEL_M = 0.001  # board print resolution
 _PAD = 64  # noise banks are this much larger than the image, for random offsets
@@ -418,30 +421,49 @@ def render_static(config: SimConfig, intr: CameraIntrinsics) -> tuple[F32, F32]:
 
 @dataclass(frozen=True)
 class Capsule:
-    """Segment a-b swept by radius r (camera frame): limbs, neck, shoulder girdle."""
+    """Segments a-b swept by radius r (camera frame): a limb, the neck, the shoulder girdle; or
+    a group of small ones hit in one pass (a hand's fingers, the brows and lips), each with its
+    colour. Arrays are (K, 3), (K, 3), (K,) and albedo (K, 3) or (3,) for one colour; one
+    segment comes from `Capsule.one`."""
 
     a: F64
     b: F64
-    r: float
+    r: F64
     albedo: F64
+
+    @classmethod
+    def one(cls, a: F64, b: F64, r: float, albedo: F64) -> Capsule:
+        """A single segment."""
+        return cls(a[None], b[None], np.array([r]), albedo)
 
 
 @dataclass(frozen=True)
 class Ellipsoid:
-    """Oriented ellipsoid (camera frame): torso, pelvis, head, hair, nose, eyes."""
+    """Oriented ellipsoids (camera frame): torso, pelvis, head, hair, palm; or a group hit in
+    one pass (the face's nose and eyes, the ears), each with its colour. Centres (K, 3), maps
+    (K, 3, 3), albedo (K, 3) or (3,) for one colour; one comes from `Ellipsoid.one`."""
 
     c: F64
     m: F64  # maps camera-frame offsets from c into the unit sphere
     albedo: F64
 
+    @classmethod
+    def one(cls, c: F64, m: F64, albedo: F64) -> Ellipsoid:
+        """A single ellipsoid."""
+        return cls(c[None], m[None], albedo)
+
 
 Primitive = Capsule | Ellipsoid
-_EYE = np.array([0.16, 0.12, 0.11])
+_SCLERA = np.array([0.8, 0.77, 0.74])  # in the shade of the brow
+_IRIS = np.array([0.2, 0.13, 0.09])
+_LIPS = np.array([0.8, 0.56, 0.55])  # times the skin colour
 
 
 def person_primitives(pose: PersonPose, world_to_cam: F64) -> list[Primitive]:
-    """The body as capsules (limbs, neck, shoulders) and ellipsoids (torso, pelvis, head)."""
-    j = {k: transform(world_to_cam, v) for k, v in pose.joints.items()}
+    """The body as capsules (limbs, neck, shoulders, fingers, brows, lips) and ellipsoids
+    (torso, pelvis, head, hair, nose, eyes, ears, palms)."""
+    names = list(pose.joints)
+    j = dict(zip(names, transform(world_to_cam, np.stack(list(pose.joints.values()))), strict=True))
     rot = world_to_cam[:3, :3]
     h = pose.body.height
     pal = pose.palette
@@ -454,12 +476,15 @@ def person_primitives(pose: PersonPose, world_to_cam: F64) -> list[Primitive]:
 
     def ell(centre: F64, axes: F64, semi: tuple[float, float, float], col: F64) -> Ellipsoid:
         m = np.diag(1.0 / np.asarray(semi)) @ axes.T
-        return Ellipsoid(centre, m, col)
+        return Ellipsoid.one(centre, m, col)
 
     pelvis_world = pose.joints["pelvis"]
     torso_c = transform(
         world_to_cam, pelvis_world + pose.torso_rotation @ np.array([0, 0, 0.17 * h])
     )
+    head_c = j["head_centre"]
+    head_semi = (0.046 * h, 0.057 * h, 0.066 * h)
+
     prims: list[Primitive] = [
         ell(torso_c, torso_cam, (0.092 * h, 0.058 * h, 0.165 * h), shirt),
         ell(
@@ -468,30 +493,103 @@ def person_primitives(pose: PersonPose, world_to_cam: F64) -> list[Primitive]:
             (0.098 * h, 0.06 * h, 0.075 * h),
             trousers,
         ),
-        Capsule(j["right_shoulder"], j["left_shoulder"], 0.024 * h, shirt),
-        Capsule(j["neck"], j["head_pivot"], 0.028 * h, skin),
-        ell(j["head_centre"], head_cam, (0.046 * h, 0.057 * h, 0.066 * h), skin),
+        Capsule.one(j["right_shoulder"], j["left_shoulder"], 0.024 * h, shirt),
+        Capsule.one(j["neck"], j["head_pivot"], 0.028 * h, skin),
+        ell(head_c, head_cam, head_semi, skin),
+        # Hair over the top and back of the head, the hairline some 7 cm above the eyes.
         ell(
-            j["head_centre"] + head_cam @ np.array([0.0, -0.012, 0.012]),
+            head_c + head_cam @ np.array([0.0, -0.002, 0.012]),
             head_cam,
             (0.049 * h, 0.053 * h, 0.066 * h),
             hair,
         ),
-        ell(j["nose"], head_cam, (0.011 * h, 0.011 * h, 0.014 * h), skin * 0.95),
+        *_face(j, head_c, head_cam, head_semi, h, skin, hair),
     ]
     for side in ("right", "left"):
-        eye = j[f"{side}_eye"] + head_cam @ np.array([0.0, 0.008, 0.0])
-        prims.append(ell(eye, head_cam, (0.0065 * h, 0.005 * h, 0.005 * h), _EYE))
-    for side in ("right", "left"):
         prims += [
-            Capsule(j[f"{side}_hip"], j[f"{side}_knee"], 0.04 * h, trousers),
-            Capsule(j[f"{side}_knee"], j[f"{side}_ankle"], 0.03 * h, trousers),
-            Capsule(j[f"{side}_shoulder"], j[f"{side}_elbow"], 0.023 * h, shirt),
-            Capsule(j[f"{side}_elbow"], j[f"{side}_wrist"], 0.019 * h, skin),
-            Capsule(j[f"{side}_wrist"], j[f"{side}_knuckle"], 0.016 * h, skin),
-            Capsule(j[f"{side}_knuckle"], j[f"{side}_index_tip"], 0.0055 * h, skin),
+            Capsule.one(j[f"{side}_hip"], j[f"{side}_knee"], 0.04 * h, trousers),
+            Capsule.one(j[f"{side}_knee"], j[f"{side}_ankle"], 0.03 * h, trousers),
+            Capsule.one(j[f"{side}_shoulder"], j[f"{side}_elbow"], 0.023 * h, shirt),
+            Capsule.one(j[f"{side}_elbow"], j[f"{side}_wrist"], 0.019 * h, skin),
         ]
+        prims += _hand_primitives(pose, side, world_to_cam, skin)
     return prims
+
+
+def _face_points(semi: tuple[float, float, float], xzi: F64) -> F64:
+    """Points (N, 3) `inset` behind the head ellipsoid's front surface at (x, z), from rows
+    (x, z, inset) in head coordinates from the head centre (x right, y forward, z up)."""
+    sx, sy, sz = semi
+    x, z, inset = xzi.T
+    q = np.maximum(1.0 - (x / sx) ** 2 - (z / sz) ** 2, 0.0)
+    return np.stack([x, sy * np.sqrt(q) - inset, z], axis=1)
+
+
+def _face(
+    j: dict[str, F64],
+    head_c: F64,
+    head_cam: F64,
+    semi: tuple[float, float, float],
+    h: float,
+    skin: F64,
+    hair: F64,
+) -> list[Primitive]:
+    """Nose and eyes (white and iris, proud of the face where the eye joints are); ears; brows,
+    lash lines, the bridge of the nose and the lips: three groups, each hit in one pass."""
+    eyes = head_cam.T @ (np.stack([j["right_eye"], j["left_eye"]]) - head_c).T  # (3, 2)
+    ex, ez = eyes[0], eyes[2]
+    # Rows (x, z, inset): sclera x2, iris x2, then the lines' starts and ends.
+    rows = np.concatenate(
+        [
+            np.stack([ex, ez, np.full(2, 0.004)], axis=1),
+            np.stack([ex, ez, np.full(2, 0.001)], axis=1),
+            [(0.0, 0.0, 0.004), (-0.013 * h, -0.039 * h, 0.003)],  # nose bridge, lips
+            np.stack([ex * 0.45, ez + 0.011 * h, np.full(2, 0.0015)], axis=1),  # brows
+            np.stack([ex - 0.0065 * h, ez + 0.0028 * h, np.zeros(2)], axis=1),  # lash lines
+            [(0.013 * h, -0.039 * h, 0.003)],  # lips' other end
+            np.stack([ex * 1.6, ez + 0.0095 * h, np.full(2, 0.002)], axis=1),
+            np.stack([ex + 0.0065 * h, ez + 0.0028 * h, np.zeros(2)], axis=1),
+        ]
+    )
+    pts = head_c + _face_points(semi, rows) @ head_cam.T
+    nose_end = j["nose"] + head_cam @ np.array([0.0, 0.004, 0.012])
+    inv = 1.0 / np.array(
+        [
+            (0.011 * h, 0.011 * h, 0.014 * h),
+            (0.008 * h, 0.0037 * h, 0.0037 * h),
+            (0.0035 * h, 0.0035 * h, 0.0035 * h),
+        ]
+    )
+    nose_m, sclera_m, iris_m = (np.diag(v) @ head_cam.T for v in inv)
+    blobs = Ellipsoid(
+        np.concatenate([j["nose"][None], pts[:4]]),
+        np.stack([nose_m, sclera_m, sclera_m, iris_m, iris_m]),
+        np.array([skin * 0.95, _SCLERA, _SCLERA, _IRIS, _IRIS]),
+    )
+    ear_m = np.diag(1.0 / np.array([0.005 * h, 0.009 * h, 0.017 * h])) @ head_cam.T
+    ear_off = np.array([[s * 0.0475 * h, -0.0086 * h, -0.005 * h] for s in (1.0, -1.0)])
+    ears = Ellipsoid(head_c + ear_off @ head_cam.T, np.stack([ear_m, ear_m]), skin * 0.93)
+    lines = Capsule(
+        pts[4:10],
+        np.concatenate([nose_end[None], pts[10:15]]),
+        np.array([4.0, 3.2, 2.0, 2.0, 0.8, 0.8]) * 0.001 * h,
+        np.array([skin * 0.97, skin * _LIPS, hair, hair, hair, hair]),
+    )
+    return [blobs, ears, lines]
+
+
+def _hand_primitives(pose: PersonPose, side: str, world_to_cam: F64, skin: F64) -> list[Primitive]:
+    """Palm, then fingers and thumb as one group, of one hand (services.sim.hand), camera frame."""
+    shape = pose.hands[side]
+    axes = world_to_cam[:3, :3] @ shape.axes
+    m = np.diag(1.0 / np.asarray(shape.palm_semi)) @ axes.T
+    fingers = Capsule(
+        transform(world_to_cam, shape.seg_a),
+        transform(world_to_cam, shape.seg_b),
+        shape.seg_r,
+        skin,
+    )
+    return [Ellipsoid.one(transform(world_to_cam, shape.palm_centre), m, skin), fingers]
 
 
 class _Rays:
@@ -505,12 +603,79 @@ class _Rays:
         self.dl: F32 = np.einsum("i,ijk->jk", light_cam.astype(np.float32), self.xyz)
 
 
-def _capsule_hit(xyz: F32, dl: F32, cap: Capsule, light: F64) -> tuple[F32, F32]:
-    """Ray length and Lambert cosine for a capsule (inf/garbage where missed).
+#: Ray length (inf: missed), light cosine, view cosine, and which of the K primitives was hit
+#: (None when K is 1).
+Hit = tuple[F32, F32, F32, NDArray[np.intp] | None]
 
-    ``xyz`` holds the unit rays (3, h, w) of a pixel block; the camera is the ray origin.
+
+def _capsule_hit(xyz: F32, dl: F32, cap: Capsule, light: F64) -> Hit:
+    """Ray length, Lambert cosine and view cosine (n . -d) for capsules (inf/garbage where missed).
+
+    ``xyz`` holds the unit rays (3, h, w) of a pixel block; the camera is the ray origin. One
+    capsule takes the scalar path; a group is hit in one vectorised pass over the group's block
+    (a finger's few pixels cost less than the overhead of its own numpy calls).
     """
+    if len(cap.r) == 1:
+        return (*_one_capsule(xyz, dl, cap.a[0], cap.b[0], float(cap.r[0]), light), None)
     a, b, r = cap.a, cap.b, cap.r
+    k = len(r)
+    ba = b - a
+    baba_k = np.einsum("ki,ki->k", ba, ba)
+    baoa_k = -np.einsum("ki,ki->k", ba, a)
+    oaoa_k = np.einsum("ki,ki->k", a, a)
+    rr = r * r
+    consts = np.stack(
+        [
+            baba_k,
+            baoa_k,
+            baba_k * oaoa_k - baoa_k * baoa_k - rr * baba_k,
+            oaoa_k - rr,
+            np.einsum("ki,ki->k", b, b) - rr,
+            a @ light,
+            ba @ light,
+            1.0 / r,
+        ]
+    ).astype(np.float32)
+    baba, baoa, c_body, c_a, c_b = consts[:5, :, None, None]
+    dots = np.einsum("ni,ijk->njk", np.concatenate([ba, a]).astype(np.float32), xyz)
+    bard, rda = dots[:k], dots[k:]
+    big_a = baba - bard * bard
+    big_b = rda * -baba
+    big_b -= bard * baoa
+    h = big_b * big_b
+    h -= big_a * c_body
+    t = -big_b - np.sqrt(h)
+    t /= big_a
+    y = bard * t
+    y += baoa
+    t[(y <= 0) | (y >= baba)] = np.nan
+    rdb = bard + rda
+    for dc, cc in ((rda, c_a), (rdb, c_b)):
+        t = np.fmin(t, dc - np.sqrt(dc * dc - cc))
+    t[~(t > 0)] = np.inf
+    which = np.argmin(t, axis=0)
+    pick = which[None]
+    t1 = np.take_along_axis(t, pick, axis=0)[0]
+    # Shading of the nearest member only.
+    bard1 = np.take_along_axis(bard, pick, axis=0)[0]
+    rda1 = np.take_along_axis(rda, pick, axis=0)[0]
+    baba1, baoa1, a_l1, ba_l1, inv_r1 = consts[[0, 1, 5, 6, 7]][:, which]
+    s = t1 * bard1
+    s += baoa1
+    s /= baba1
+    np.clip(s, 0.0, 1.0, out=s)
+    cos = t1 * dl
+    cos -= a_l1
+    cos -= s * ba_l1
+    cos *= inv_r1
+    view = s * bard1
+    view += rda1
+    view -= t1
+    view *= inv_r1
+    return t1, cos, view, which
+
+
+def _one_capsule(xyz: F32, dl: F32, a: F64, b: F64, r: float, light: F64) -> tuple[F32, F32, F32]:
     ba = b - a
     baba = float(ba @ ba)
     f = np.float32
@@ -530,19 +695,71 @@ def _capsule_hit(xyz: F32, dl: F32, cap: Capsule, light: F64) -> tuple[F32, F32]
     t[(y <= 0) | (y >= baba)] = np.nan
     # End spheres.
     rdb = bard + rda  # d . b = d . a + d . ba
-    for dc, cc in ((rda, float(a @ a)), (rdb, float(b @ b))):
+    for dc, cc in ((rda, oaoa), (rdb, float(b @ b))):
         t = np.fmin(t, dc - np.sqrt(dc * dc - f(cc - r * r)))
     t[~(t > 0)] = np.inf
-    # Normal from the nearest axis point: n.L = (t d.L - a.L - s ba.L) / r.
-    s = np.clip((t * bard - f(a @ ba)) / f(baba), 0.0, 1.0)
-    cos = (t * dl - f(a @ light) - s * f(ba @ light)) * f(1.0 / r)
-    return t, cos
+    # Normal from the nearest axis point q = a + s ba: n = (t d - q) / r, so
+    # n.L = (t d.L - a.L - s ba.L) / r and n.(-d) = (d.a + s d.ba - t) / r.
+    s = t * bard
+    s += f(baoa)
+    s *= f(1.0 / baba)
+    np.clip(s, 0.0, 1.0, out=s)
+    inv_r = f(1.0 / r)
+    cos = t * dl
+    cos -= f(a @ light)
+    cos -= s * f(ba @ light)
+    cos *= inv_r
+    view = s * bard
+    view += rda
+    view -= t
+    view *= inv_r
+    return t, cos, view
 
 
-def _ellipsoid_hit(xyz: F32, e: Ellipsoid, light: F64) -> tuple[F32, F32]:
-    """Ray length and Lambert cosine for an ellipsoid (inf/garbage where missed)."""
-    m = e.m.astype(np.float32)
-    oc = (-(e.m @ e.c)).astype(np.float32)  # the camera in unit-sphere space
+def _ellipsoid_hit(xyz: F32, e: Ellipsoid, light: F64) -> Hit:
+    """Ray length, Lambert cosine and view cosine for ellipsoids (inf/garbage where missed); a
+    group in one vectorised pass, as for capsules."""
+    if len(e.c) == 1:
+        return (*_one_ellipsoid(xyz, e.c[0], e.m[0], light), None)
+    k = len(e.c)
+    oc = -np.einsum("kij,kj->ki", e.m, e.c)  # the camera in each unit-sphere space
+    mt = e.m.transpose(0, 2, 1).reshape(k, 9)
+    ml = e.m @ light
+    consts = np.concatenate([oc.T, [np.einsum("ki,ki->k", oc, oc) - 1.0], mt.T, ml.T])
+    consts = consts.astype(np.float32)
+    ox, oy, oz, c0 = consts[:4, :, None, None]
+    d = np.einsum("ni,ijk->njk", e.m.reshape(-1, 3).astype(np.float32), xyz)
+    dx, dy, dz = d[0::3], d[1::3], d[2::3]
+    qa = dx * dx + dy * dy + dz * dz
+    qb = dx * ox + dy * oy + dz * oz
+    h = qb * qb - qa * c0
+    t = -qb - np.sqrt(h)
+    t /= qa
+    t[~(t > 0)] = np.inf
+    which = np.argmin(t, axis=0)
+    pick = which[None]
+    t1 = np.take_along_axis(t, pick, axis=0)[0]
+    # The nearest member's unit-sphere point q and shading: n = M^T q / |M^T q|,
+    # n.L = q.(M L) / |M^T q|, n.(-d) = -q.(M d) / |M^T q|.
+    ddx, ddy, ddz = (np.take_along_axis(x, pick, axis=0)[0] for x in (dx, dy, dz))
+    c = consts[:, which]  # every member constant, per pixel
+    px, py, pz = c[0] + t1 * ddx, c[1] + t1 * ddy, c[2] + t1 * ddz
+    nx = c[4] * px + c[5] * py + c[6] * pz
+    ny = c[7] * px + c[8] * py + c[9] * pz
+    nz = c[10] * px + c[11] * py + c[12] * pz
+    inv_n = nx * nx + ny * ny + nz * nz
+    np.sqrt(inv_n, out=inv_n)
+    np.divide(1.0, inv_n, out=inv_n)
+    cos = px * c[13] + py * c[14] + pz * c[15]
+    cos *= inv_n
+    view = px * ddx + py * ddy + pz * ddz
+    view *= -inv_n
+    return t1, cos, view, which
+
+
+def _one_ellipsoid(xyz: F32, c: F64, m64: F64, light: F64) -> tuple[F32, F32, F32]:
+    m = m64.astype(np.float32)
+    oc = (-(m64 @ c)).astype(np.float32)  # the camera in unit-sphere space
     dx, dy, dz = np.einsum("ni,ijk->njk", m, xyz)
     qa = dx * dx + dy * dy + dz * dz
     qb = dx * oc[0] + dy * oc[1] + dz * oc[2]
@@ -550,15 +767,22 @@ def _ellipsoid_hit(xyz: F32, e: Ellipsoid, light: F64) -> tuple[F32, F32]:
     t = -qb - np.sqrt(h)
     t /= qa
     t[~(t > 0)] = np.inf
-    # Gradient direction M^T q at the unit-sphere point q; n.L = q.(M L) / |M^T q|.
+    # Gradient direction M^T q at the unit-sphere point q; n.L = q.(M L) / |M^T q| and
+    # n.(-d) = -q.(M d) / |M^T q|.
     px, py, pz = oc[0] + t * dx, oc[1] + t * dy, oc[2] + t * dz
     mt = m.T
     nx = mt[0, 0] * px + mt[0, 1] * py + mt[0, 2] * pz
     ny = mt[1, 0] * px + mt[1, 1] * py + mt[1, 2] * pz
     nz = mt[2, 0] * px + mt[2, 1] * py + mt[2, 2] * pz
-    ml = (e.m @ light).astype(np.float32)
-    cos = (px * ml[0] + py * ml[1] + pz * ml[2]) / np.sqrt(nx * nx + ny * ny + nz * nz)
-    return t, cos
+    inv_n = nx * nx + ny * ny + nz * nz
+    np.sqrt(inv_n, out=inv_n)
+    np.divide(1.0, inv_n, out=inv_n)
+    ml = (m64 @ light).astype(np.float32)
+    cos = px * ml[0] + py * ml[1] + pz * ml[2]
+    cos *= inv_n
+    view = px * dx + py * dy + pz * dz
+    view *= -inv_n
+    return t, cos, view
 
 
 _BOX_SIGNS = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=bool)
@@ -581,12 +805,15 @@ def _rects(intr: CameraIntrinsics, lo: F64, hi: F64) -> list[tuple[int, int, int
 
 
 def _prim_box(p: Primitive) -> tuple[F64, F64]:
-    """Tight camera-frame axis-aligned bounding box of a primitive."""
+    """Tight camera-frame axis-aligned bounding box of a primitive (of all K in a group)."""
     if isinstance(p, Capsule):
-        return np.minimum(p.a, p.b) - p.r, np.maximum(p.a, p.b) + p.r
-    # Ellipsoid: half extent along camera axis i is |row i of M^-1|.
-    half = np.linalg.norm(np.linalg.inv(p.m), axis=1)
-    return p.c - half, p.c + half
+        r = p.r[:, None]
+        lo = np.minimum(p.a, p.b) - r
+        hi = np.maximum(p.a, p.b) + r
+    else:  # Ellipsoid: half extent along camera axis i is |row i of M^-1|.
+        half = np.linalg.norm(np.linalg.inv(p.m), axis=2)
+        lo, hi = p.c - half, p.c + half
+    return lo.min(axis=0), hi.max(axis=0)
 
 
 @dataclass
@@ -725,22 +952,27 @@ class CellRenderer:
         zs = self.static_z[y0:y1, x0:x1]
         zreg = np.full((hh, ww), np.inf, dtype=np.float32)
         shade = np.zeros((hh, ww), dtype=np.float32)
-        ident = np.full((hh, ww), len(items), dtype=np.int32)
-        lut = np.zeros((len(items) + 1, 3), dtype=np.float32)
+        facing = np.zeros((hh, ww), dtype=np.float32)
+        # One colour per member of every group: `ident` holds the member's row in `lut`.
+        base = np.cumsum([0] + [len(p.a if isinstance(p, Capsule) else p.c) for p, _ in items])
+        ident = np.full((hh, ww), int(base[-1]), dtype=np.int32)
+        lut = np.zeros((int(base[-1]) + 1, 3), dtype=np.float32)
         for idx, (p, (a0, b0, a1, b1)) in enumerate(items):
             rs = (slice(b0 - y0, b1 - y0), slice(a0 - x0, a1 - x0))
             sl = (slice(b0, b1), slice(a0, a1))
             xyz = rays.xyz[:, b0:b1, a0:a1]
             if isinstance(p, Capsule):
-                t, cos = _capsule_hit(xyz, rays.dl[sl], p, light)
+                t, cos, view, which = _capsule_hit(xyz, rays.dl[sl], p, light)
             else:
-                t, cos = _ellipsoid_hit(xyz, p, light)
+                t, cos, view, which = _ellipsoid_hit(xyz, p, light)
             t *= rays.z[sl]
             closer = t < zreg[rs]
             np.copyto(zreg[rs], t, where=closer)
             np.copyto(shade[rs], cos, where=closer)
-            np.copyto(ident[rs], idx, where=closer)
-            lut[idx] = p.albedo * 255.0
+            np.copyto(facing[rs], view, where=closer)
+            member = int(base[idx]) if which is None else which + int(base[idx])
+            np.copyto(ident[rs], member, where=closer)
+            lut[base[idx] : base[idx + 1]] = p.albedo * 255.0
         mask = zreg < zs
         if not mask.any():
             return
@@ -752,11 +984,16 @@ class CellRenderer:
         w, wb = self.intr.width, self.intr.width + _PAD
         img_idx = (ry_ + y0) * w + (rx_ + x0)
         bank_idx = (ry_ + oy) * wb + (rx_ + ox)
-        # Colour: albedo x (ambient + diffuse cos) + sensor noise.
+        # Colour: albedo x (ambient + diffuse cos) x silhouette falloff + sensor noise.
         lit = np.take(shade.reshape(-1), flat)
         np.clip(lit, 0.0, 1.0, out=lit)
         lit *= np.float32(DIFFUSE)
         lit += np.float32(AMBIENT)
+        view = np.take(facing.reshape(-1), flat)
+        np.clip(view, 0.0, 1.0, out=view)
+        view *= np.float32(SILHOUETTE_FALLOFF)
+        view += np.float32(1.0 - SILHOUETTE_FALLOFF)
+        lit *= view
         rgb = np.take(lut, np.take(ident.reshape(-1), flat), axis=0)
         rgb *= lit[:, None]
         rgb += np.take(self.cnoise.reshape(-1, 3), bank_idx, axis=0)
