@@ -22,7 +22,7 @@ import numpy as np
 from lab.evaluate.pose_scoring import PHASES, FrameTruth, PoseScorer
 from lab.evaluate.report import dumps, md_table, out_dir, pct_text, write_json, write_markdown
 from schemas.pose import LAYOUTS
-from services.pose.backends import NAMES, BackendError, make_backend
+from services.pose.backends import NAMES, BackendError, PoseBackend, make_backend
 from services.pose.tracker import Tracker
 from settings import Settings, load_settings
 
@@ -80,7 +80,9 @@ def run_pose_eval(settings: Settings, args: argparse.Namespace) -> int:
     return 0
 
 
-def evaluate(settings: Settings, backend: Any, seconds: float, every: int) -> dict[str, Any]:
+def evaluate(
+    settings: Settings, backend: PoseBackend, seconds: float, every: int
+) -> dict[str, Any]:
     """Render, detect, track and score `seconds` of the session, every `every`th frame."""
     from services.sim.cell import SimulatedCell
 

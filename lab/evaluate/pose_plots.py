@@ -77,15 +77,14 @@ def plot_phases(path: Path, results: Mapping[str, Any]) -> Path:
     for i in range(len(names)):
         for j in range(len(phases)):
             v = grid[i, j]
-            text = "-" if math.isnan(v) else f"{v:.0f}"
             ax.text(
                 j,
                 i,
-                text,
+                "-" if math.isnan(v) else f"{v:.0f}",
                 ha="center",
                 va="center",
                 fontsize=7,
-                color="white" if math.isnan(v) or v < 55 else "black",
+                color="#777777" if math.isnan(v) else "white" if v < 55 else "black",
             )
     ax.set_xticks(range(len(phases)))
     ax.set_xticklabels([f"{p}\n({results['phases'][p]['frames']})" for p in phases], fontsize=8)
