@@ -534,8 +534,10 @@ def _face(
     skin: F64,
     hair: F64,
 ) -> list[Primitive]:
-    """Nose and eyes (white and iris, proud of the face where the eye joints are); ears; brows,
-    lash lines, the bridge of the nose and the lips: three groups, each hit in one pass."""
+    """Nose and eyes (white and iris, proud of the face where the eye joints are) as one group;
+    the bridge of the nose, the lips, brows and lash lines as another (each group hit in one pass
+    over the few pixels its members share); the ears on their own (far apart: a shared block
+    would be mostly empty)."""
     eyes = head_cam.T @ (np.stack([j["right_eye"], j["left_eye"]]) - head_c).T  # (3, 2)
     ex, ez = eyes[0], eyes[2]
     # Rows (x, z, inset): sclera x2, iris x2, then the lines' starts and ends.
@@ -568,14 +570,14 @@ def _face(
     )
     ear_m = np.diag(1.0 / np.array([0.005 * h, 0.009 * h, 0.017 * h])) @ head_cam.T
     ear_off = np.array([[s * 0.0475 * h, -0.0086 * h, -0.005 * h] for s in (1.0, -1.0)])
-    ears = Ellipsoid(head_c + ear_off @ head_cam.T, np.stack([ear_m, ear_m]), skin * 0.93)
+    ears = [Ellipsoid.one(c, ear_m, skin * 0.93) for c in head_c + ear_off @ head_cam.T]
     lines = Capsule(
         pts[4:10],
         np.concatenate([nose_end[None], pts[10:15]]),
         np.array([4.0, 3.2, 2.0, 2.0, 0.8, 0.8]) * 0.001 * h,
         np.array([skin * 0.97, skin * _LIPS, hair, hair, hair, hair]),
     )
-    return [blobs, ears, lines]
+    return [blobs, lines, *ears]
 
 
 def _hand_primitives(pose: PersonPose, side: str, world_to_cam: F64, skin: F64) -> list[Primitive]:
