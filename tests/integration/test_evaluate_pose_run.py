@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from schemas.pose import COCO17
-from tests.conftest import last_json_line, run_deixis
+from tests.helpers.processes import last_json_line, run_deixis
 
 pytestmark = pytest.mark.integration
 
