@@ -83,6 +83,12 @@ def hand_axes(wrist: F64, tip: F64, outward: F64, right_hand: bool) -> F64:
     return np.stack([d, thumb, n], axis=1)
 
 
+#: The curled fingers' bend, cosine and sine per finger (index, middle, ring, pinky), for the
+#: proximal and distal parts; the index's entries are replaced by its extension.
+_COS = np.cos(np.radians([FIST_MCP_DEG, FIST_PIP_DEG]))[:, None] * np.ones(len(FINGERS))
+_SIN = np.sin(np.radians([FIST_MCP_DEG, FIST_PIP_DEG]))[:, None] * np.ones(len(FINGERS))
+
+
 def hand_shape(
     wrist: F64, tip: F64, outward: F64, right_hand: bool, extension: float = 0.0
 ) -> HandShape:
@@ -92,31 +98,34 @@ def hand_shape(
     length = math.sqrt(float((tip - wrist) @ (tip - wrist)))
     axes = hand_axes(wrist, tip, outward, right_hand)
     d, ts, n = axes[:, 0], axes[:, 1], axes[:, 2]
-    across, lp, ld, radius = FINGERS.T
+    across, lp, ld = FINGERS[:, 0], FINGERS[:, 1], FINGERS[:, 2]
     knuckles = wrist + length * (KNUCKLE_ALONG * d + across[:, None] * ts)
-    dirs = np.tile(d, (len(FINGERS), 1))
-    lengths = np.stack([lp, ld]) * length
-    # The index runs from its knuckle to the skeleton's fingertip when straight.
+    # Every finger starts along the hand; the index runs from its knuckle to the skeleton's
+    # fingertip when straight, its two parts in their usual proportion.
+    dirs = np.empty((len(FINGERS), 3))
+    dirs[:] = d
     straight = tip - knuckles[0]
     reach = math.sqrt(float(straight @ straight))
     dirs[0] = straight / reach
-    lengths[:, 0] = np.array([lp[0], ld[0]]) * (reach / (lp[0] + ld[0]))
-    mcp = np.full(len(FINGERS), math.radians(FIST_MCP_DEG))
-    pip = np.full(len(FINGERS), math.radians(FIST_PIP_DEG))
-    mcp[0] *= 1.0 - e
-    pip[0] *= 1.0 - e
+    lengths = np.array([lp, ld]) * length
+    lengths[:, 0] = (lp[0] * reach / (lp[0] + ld[0]), ld[0] * reach / (lp[0] + ld[0]))
+    cos, sin = _COS.copy(), _SIN.copy()
+    for k, deg in enumerate((FIST_MCP_DEG, FIST_PIP_DEG)):
+        angle = math.radians(deg) * (1.0 - e)
+        cos[k, 0], sin[k, 0] = math.cos(angle), math.sin(angle)
     # Each finger bends in the plane of its direction and the palm normal.
     ni = n - (dirs @ n)[:, None] * dirs
-    ni /= np.linalg.norm(ni, axis=1, keepdims=True)
-    mids = knuckles + lengths[0][:, None] * (
-        np.cos(mcp)[:, None] * dirs + np.sin(mcp)[:, None] * ni
-    )
-    ends = mids + lengths[1][:, None] * (np.cos(pip)[:, None] * dirs + np.sin(pip)[:, None] * ni)
+    ni /= np.sqrt((ni * ni).sum(axis=1))[:, None]
+    mids = knuckles + lengths[0][:, None] * (cos[0][:, None] * dirs + sin[0][:, None] * ni)
+    ends = mids + lengths[1][:, None] * (cos[1][:, None] * dirs + sin[1][:, None] * ni)
     thumb = wrist + length * THUMB @ axes.T
     seg_a = np.concatenate([knuckles, mids, thumb[:2]])
     seg_b = np.concatenate([mids, ends, thumb[1:]])
-    r = radius * length
-    seg_r = np.concatenate([r, 0.92 * r, [THUMB_RADIUS * length, 0.9 * THUMB_RADIUS * length]])
+    seg_r = length * _SEG_R
     centre = wrist + length * (PALM_CENTRE[0] * d + PALM_CENTRE[1] * ts)
     semi = (PALM_SEMI[0] * length, PALM_SEMI[1] * length, PALM_SEMI[2] * length)
     return HandShape(centre, axes, semi, seg_a, seg_b, seg_r, ends[0].copy())
+
+
+#: Segment radii in hand lengths: proximal parts, distal parts (a little thinner), the thumb.
+_SEG_R = np.concatenate([FINGERS[:, 3], 0.92 * FINGERS[:, 3], [THUMB_RADIUS, 0.9 * THUMB_RADIUS]])

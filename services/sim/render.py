@@ -539,30 +539,28 @@ def _face(
     over the few pixels its members share); the ears on their own (far apart: a shared block
     would be mostly empty)."""
     eyes = head_cam.T @ (np.stack([j["right_eye"], j["left_eye"]]) - head_c).T  # (3, 2)
-    ex, ez = eyes[0], eyes[2]
+    (rx, lx), (rz, lz) = eyes[0].tolist(), eyes[2].tolist()
     # Rows (x, z, inset): sclera x2, iris x2, then the lines' starts and ends.
-    rows = np.concatenate(
+    rows = np.array(
         [
-            np.stack([ex, ez, np.full(2, 0.004)], axis=1),
-            np.stack([ex, ez, np.full(2, 0.001)], axis=1),
-            [(0.0, 0.0, 0.004), (-0.013 * h, -0.039 * h, 0.003)],  # nose bridge, lips
-            np.stack([ex * 0.45, ez + 0.011 * h, np.full(2, 0.0015)], axis=1),  # brows
-            np.stack([ex - 0.0065 * h, ez + 0.0028 * h, np.zeros(2)], axis=1),  # lash lines
-            [(0.013 * h, -0.039 * h, 0.003)],  # lips' other end
-            np.stack([ex * 1.6, ez + 0.0095 * h, np.full(2, 0.002)], axis=1),
-            np.stack([ex + 0.0065 * h, ez + 0.0028 * h, np.zeros(2)], axis=1),
+            (rx, rz, 0.004),
+            (lx, lz, 0.004),
+            (rx, rz, 0.001),
+            (lx, lz, 0.001),
+            (0.0, 0.0, 0.004),  # nose bridge
+            (-0.013 * h, -0.039 * h, 0.003),  # lips
+            *((x * 0.45, z + 0.011 * h, 0.0015) for x, z in ((rx, rz), (lx, lz))),  # brows
+            *((x - 0.0065 * h, z + 0.0028 * h, 0.0) for x, z in ((rx, rz), (lx, lz))),  # lashes
+            (0.013 * h, -0.039 * h, 0.003),  # lips' other end
+            *((x * 1.6, z + 0.0095 * h, 0.002) for x, z in ((rx, rz), (lx, lz))),
+            *((x + 0.0065 * h, z + 0.0028 * h, 0.0) for x, z in ((rx, rz), (lx, lz))),
         ]
     )
     pts = head_c + _face_points(semi, rows) @ head_cam.T
     nose_end = j["nose"] + head_cam @ np.array([0.0, 0.004, 0.012])
-    inv = 1.0 / np.array(
-        [
-            (0.011 * h, 0.011 * h, 0.014 * h),
-            (0.008 * h, 0.0037 * h, 0.0037 * h),
-            (0.0035 * h, 0.0035 * h, 0.0035 * h),
-        ]
-    )
-    nose_m, sclera_m, iris_m = (np.diag(v) @ head_cam.T for v in inv)
+    # diag(1 / semi) @ head_cam.T for the nose, the eye whites and the irises.
+    inv = 1.0 / (h * np.array([(0.011, 0.011, 0.014), (0.008, 0.0037, 0.0037), (0.0035,) * 3]))
+    nose_m, sclera_m, iris_m = (head_cam.T * v[:, None] for v in inv)
     blobs = Ellipsoid(
         np.concatenate([j["nose"][None], pts[:4]]),
         np.stack([nose_m, sclera_m, sclera_m, iris_m, iris_m]),
@@ -796,26 +794,39 @@ def _rects(intr: CameraIntrinsics, lo: F64, hi: F64) -> list[tuple[int, int, int
     ahead = lo[:, 2] >= 0.05
     corners[~ahead, :, 2] = 1.0  # placeholder depth; these boxes get no rectangle
     uv = project(intr, corners.reshape(-1, 3)).reshape(-1, 8, 2)
-    out: list[tuple[int, int, int, int] | None] = []
-    for i in range(len(lo)):
-        x0 = max(math.floor(float(uv[i, :, 0].min())) - 2, 0)
-        y0 = max(math.floor(float(uv[i, :, 1].min())) - 2, 0)
-        x1 = min(math.ceil(float(uv[i, :, 0].max())) + 3, intr.width)
-        y1 = min(math.ceil(float(uv[i, :, 1].max())) + 3, intr.height)
-        out.append((x0, y0, x1, y1) if ahead[i] and x1 > x0 and y1 > y0 else None)
-    return out
+    x0 = np.maximum(np.floor(uv[:, :, 0].min(axis=1)) - 2, 0).astype(np.int64)
+    y0 = np.maximum(np.floor(uv[:, :, 1].min(axis=1)) - 2, 0).astype(np.int64)
+    x1 = np.minimum(np.ceil(uv[:, :, 0].max(axis=1)) + 3, intr.width).astype(np.int64)
+    y1 = np.minimum(np.ceil(uv[:, :, 1].max(axis=1)) + 3, intr.height).astype(np.int64)
+    keep = (ahead & (x1 > x0) & (y1 > y0)).tolist()
+    rows = zip(x0.tolist(), y0.tolist(), x1.tolist(), y1.tolist(), strict=True)
+    return [r if k else None for r, k in zip(rows, keep, strict=True)]
 
 
-def _prim_box(p: Primitive) -> tuple[F64, F64]:
-    """Tight camera-frame axis-aligned bounding box of a primitive (of all K in a group)."""
-    if isinstance(p, Capsule):
-        r = p.r[:, None]
-        lo = np.minimum(p.a, p.b) - r
-        hi = np.maximum(p.a, p.b) + r
-    else:  # Ellipsoid: half extent along camera axis i is |row i of M^-1|.
-        half = np.linalg.norm(np.linalg.inv(p.m), axis=2)
-        lo, hi = p.c - half, p.c + half
-    return lo.min(axis=0), hi.max(axis=0)
+def _prim_boxes(prims: Sequence[Primitive]) -> tuple[F64, F64]:
+    """Tight camera-frame axis-aligned bounding boxes (N, 3) lo and hi of primitives (of all
+    members of a group), in one pass over every member."""
+    caps = [p for p in prims if isinstance(p, Capsule)]
+    ells = [p for p in prims if isinstance(p, Ellipsoid)]
+    lo = np.empty((len(prims), 3))
+    hi = np.empty((len(prims), 3))
+    if caps:
+        a = np.concatenate([p.a for p in caps])
+        b = np.concatenate([p.b for p in caps])
+        r = np.concatenate([p.r for p in caps])[:, None]
+        starts = np.cumsum([0] + [len(p.r) for p in caps[:-1]])
+        rows = [i for i, p in enumerate(prims) if isinstance(p, Capsule)]
+        lo[rows] = np.minimum.reduceat(np.minimum(a, b) - r, starts)
+        hi[rows] = np.maximum.reduceat(np.maximum(a, b) + r, starts)
+    if ells:
+        c = np.concatenate([p.c for p in ells])
+        # Half extent along camera axis i is |row i of M^-1|.
+        half = np.linalg.norm(np.linalg.inv(np.concatenate([p.m for p in ells])), axis=2)
+        starts = np.cumsum([0] + [len(p.c) for p in ells[:-1]])
+        rows = [i for i, p in enumerate(prims) if isinstance(p, Ellipsoid)]
+        lo[rows] = np.minimum.reduceat(c - half, starts)
+        hi[rows] = np.maximum.reduceat(c + half, starts)
+    return lo, hi
 
 
 @dataclass
@@ -933,9 +944,7 @@ class CellRenderer:
 
     def _draw(self, prims: list[Primitive], out: RenderOutput, ox: int, oy: int) -> None:
         intr, rays, light = self.intr, self.rays, self.light_cam
-        boxes = [_prim_box(p) for p in prims]
-        lo = np.array([b[0] for b in boxes])
-        hi = np.array([b[1] for b in boxes])
+        lo, hi = _prim_boxes(prims)
         items = []
         for i, (p, rect) in enumerate(zip(prims, _rects(intr, lo, hi), strict=True)):
             if rect is None:
