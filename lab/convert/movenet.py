@@ -293,7 +293,8 @@ def sha256_file(path: Path) -> str:
 
 
 def log(message: str) -> None:
-    print(f"[convert_movenet] {message}", flush=True)
+    """Progress on stdout, prefixed with the converter that runs (this one or one importing it)."""
+    print(f"[convert {Path(sys.argv[0]).stem}] {message}", flush=True)
 
 
 def run(
@@ -423,10 +424,17 @@ def fetch_tflite(venv: Path, workdir: Path, env: dict[str, str]) -> Path:
     return target
 
 
-def convert(venv: Path, workdir: Path, env: dict[str, str]) -> Path:
+def convert(
+    venv: Path,
+    workdir: Path,
+    env: dict[str, str],
+    tflite: str = "movenet.tflite",
+    output_name: str = OUTPUT_NAME,
+) -> Path:
+    """`tflite` (in `workdir`) -> `workdir/output_name` through the deterministic shim."""
     shim = workdir / "tf2onnx_convert_deterministic.py"
     shim.write_text(_CONVERT_SHIM)
-    output = workdir / OUTPUT_NAME
+    output = workdir / output_name
     output.unlink(missing_ok=True)
     # Relative paths: tf2onnx records the input path in the graph doc_string.
     run(
@@ -434,9 +442,9 @@ def convert(venv: Path, workdir: Path, env: dict[str, str]) -> Path:
             venv_python(venv),
             shim.name,
             "--tflite",
-            "movenet.tflite",
+            tflite,
             "--output",
-            OUTPUT_NAME,
+            output_name,
             "--opset",
             str(OPSET),
         ],
