@@ -1,4 +1,7 @@
-"""One valid example of every message: golden payloads for other languages and round-trip tests."""
+"""One valid example of every message: golden payloads for other languages and round-trip tests.
+
+`example_variants` adds named second examples where one message has shapes worth pinning
+separately (People2D in each keypoint layout); their files are `NAME.VARIANT.msgpack/json`."""
 
 from __future__ import annotations
 
@@ -227,3 +230,34 @@ def example_messages() -> list[Message]:
             stage="selecting", text="gesture-pick: pointing: 9 of 15 samples", task="pick"
         ),
     ]
+
+
+def example_variants() -> dict[str, Message]:
+    """Extra golden payloads by file stem `NAME.VARIANT` (NAME: the message's schema name)."""
+    landmarks = {
+        "right_eye": Keypoint2D(u=1.4, v=0.2, score=0.9),
+        "right_shoulder": Keypoint2D(u=1.5, v=0.5, score=0.95),
+        "right_wrist": Keypoint2D(u=2.5, v=1.5, score=0.8),
+        "right_index": Keypoint2D(u=2.8, v=1.7, score=0.7),
+    }
+    return {
+        "People2D.blazepose33": People2D(
+            camera_id="cam0",
+            frame_seq=7,
+            frame_stamp=STAMP,
+            stamp=STAMP + 0.012,
+            width=4,
+            height=2,
+            layout="blazepose33",
+            backend="blazepose",
+            inference_ms=11.5,
+            people=[
+                Person2D(
+                    score=0.97,
+                    bbox=BBox(x0=1.0, y0=0.0, x1=3.0, y1=2.0),
+                    keypoints=landmarks,
+                    track_id=1,
+                )
+            ],
+        )
+    }

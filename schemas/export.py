@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from schemas.codec import encode
-from schemas.examples import example_messages
+from schemas.examples import example_messages, example_variants
 from schemas.registry import MESSAGE_TYPES
 
 JSON_DIR = Path(__file__).resolve().parent / "json"
@@ -62,12 +62,15 @@ def json_value(value: Any) -> Any:
 
 
 def render_examples() -> dict[str, bytes]:
-    """File name -> bytes: NAME.msgpack (the wire payload) and NAME.json for every example."""
+    """File name -> bytes: NAME.msgpack (the wire payload) and NAME.json for every example,
+    and NAME.VARIANT.msgpack / .json for every variant."""
     out: dict[str, bytes] = {}
-    for msg in example_messages():
-        name = type(msg).schema_name
+    named = [(type(m).schema_name, m) for m in example_messages()]
+    for name, msg in [*named, *example_variants().items()]:
+        if name.split(".")[0] != type(msg).schema_name:
+            raise ValueError(f"example {name} is a {type(msg).schema_name}: name it after it")
         if f"{name}.msgpack" in out:
-            raise ValueError(f"two examples of {name}: golden payloads need one per message")
+            raise ValueError(f"two examples named {name}: golden payloads need one per name")
         payload, _ = encode(msg)
         out[f"{name}.msgpack"] = payload
         text = json.dumps(json_value(msg.model_dump(mode="python")), indent=2, sort_keys=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
 
 from schemas.base import Finite, Message, Model
 
@@ -28,8 +28,49 @@ COCO17: tuple[str, ...] = (
     "right_ankle",
 )
 
+#: MediaPipe BlazePose's 33 landmarks, in the model's order. Joints COCO-17 also has keep its
+#: names, so code that asks for `right_wrist` or `left_eye` works with either layout; the rest
+#: are MediaPipe's own names (the hand points: pinky, index fingertip and thumb).
+BLAZEPOSE33: tuple[str, ...] = (
+    "nose",
+    "left_eye_inner",
+    "left_eye",
+    "left_eye_outer",
+    "right_eye_inner",
+    "right_eye",
+    "right_eye_outer",
+    "left_ear",
+    "right_ear",
+    "mouth_left",
+    "mouth_right",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_pinky",
+    "right_pinky",
+    "left_index",
+    "right_index",
+    "left_thumb",
+    "right_thumb",
+    "left_hip",
+    "right_hip",
+    "left_knee",
+    "right_knee",
+    "left_ankle",
+    "right_ankle",
+    "left_heel",
+    "right_heel",
+    "left_foot_index",
+    "right_foot_index",
+)
+
+Layout = Literal["coco17", "blazepose33"]
+
 #: Named keypoint layouts; a backend declares which one it produces.
-LAYOUTS: dict[str, tuple[str, ...]] = {"coco17": COCO17}
+LAYOUTS: dict[str, tuple[str, ...]] = {"coco17": COCO17, "blazepose33": BLAZEPOSE33}
 
 
 class Keypoint2D(Model):
@@ -65,8 +106,13 @@ class Person2D(Model):
 
 
 class People2D(Message):
-    """All persons found in one frame, identified by camera id and frame seq."""
+    """All persons found in one frame, identified by camera id and frame seq. Every keypoint
+    name must belong to `layout`; the schema lists each layout's names (`x-deixis-layouts`) so
+    another language can check that too."""
 
+    model_config = ConfigDict(
+        json_schema_extra={"x-deixis-layouts": {k: list(v) for k, v in LAYOUTS.items()}}
+    )
     schema_name = "People2D"
 
     camera_id: str = Field(min_length=1)
@@ -75,7 +121,7 @@ class People2D(Message):
     stamp: Finite
     width: int = Field(gt=0)
     height: int = Field(gt=0)
-    layout: Literal["coco17"] = "coco17"
+    layout: Layout = Field(default="coco17", description="keypoint names: x-deixis-layouts")
     backend: str
     inference_ms: Finite = Field(ge=0.0)
     people: list[Person2D]

@@ -28,25 +28,49 @@ function toJson(value) {
 const ajv = new Ajv2020({ strict: true, strictTypes: false, strictTuples: false, allErrors: true });
 ajv.addKeyword("x-deixis-encoding");
 ajv.addKeyword("x-deixis-schema-version");
+ajv.addKeyword("x-deixis-layouts"); // People2D: keypoint names per layout
 ajv.addFormat("binary", true); // bytes: any base64 string
 
 const readJson = (path) => JSON.parse(readFileSync(path, "utf8"));
 const stem = (file, ext) => file.slice(0, -ext.length);
 const schemaNames = readdirSync(schemasDir).filter((f) => f.endsWith(".json")).map((f) => stem(f, ".json")).sort();
 const payloadNames = readdirSync(examplesDir).filter((f) => f.endsWith(".msgpack")).map((f) => stem(f, ".msgpack")).sort();
+// NAME.VARIANT.msgpack is a second example of message NAME (e.g. People2D.blazepose33).
+const messageOf = (payload) => payload.split(".")[0];
 const validators = new Map(schemaNames.map((n) => [n, ajv.compile(readJson(join(schemasDir, `${n}.json`)))]));
 
 test("every message schema has a golden payload", () => {
   assert.ok(schemaNames.length >= 20, `only ${schemaNames.length} schemas`);
-  assert.deepEqual(payloadNames, schemaNames);
+  assert.deepEqual([...new Set(payloadNames.map(messageOf))], schemaNames);
+});
+
+test("People2D has a golden payload in each keypoint layout", () => {
+  const layouts = payloadNames
+    .filter((n) => messageOf(n) === "People2D")
+    .map((n) => decode(readFileSync(join(examplesDir, `${n}.msgpack`))).layout)
+    .sort();
+  assert.deepEqual(layouts, ["blazepose33", "coco17"]);
+  const schema = readJson(join(schemasDir, "People2D.json"));
+  assert.deepEqual([...schema.properties.layout.enum].sort(), ["blazepose33", "coco17"]);
+  assert.deepEqual(Object.keys(schema["x-deixis-layouts"]).sort(), ["blazepose33", "coco17"]);
+  assert.equal(schema["x-deixis-layouts"].coco17.length, 17);
+  assert.equal(schema["x-deixis-layouts"].blazepose33.length, 33);
+  for (const n of payloadNames.filter((n) => messageOf(n) === "People2D")) {
+    const msg = decode(readFileSync(join(examplesDir, `${n}.msgpack`)));
+    const names = new Set(schema["x-deixis-layouts"][msg.layout]);
+    for (const person of msg.people) {
+      for (const k of Object.keys(person.keypoints)) assert.ok(names.has(k), `${n}: ${k} not in ${msg.layout}`);
+    }
+  }
 });
 
 for (const name of payloadNames) {
   test(`${name}: decodes and validates against its schema`, () => {
-    const schema = readJson(join(schemasDir, `${name}.json`));
-    assert.match(schema["x-deixis-encoding"], new RegExp(`^application/msgpack;deixis\\.${name}/\\d+$`));
+    const message = messageOf(name);
+    const schema = readJson(join(schemasDir, `${message}.json`));
+    assert.match(schema["x-deixis-encoding"], new RegExp(`^application/msgpack;deixis\\.${message}/\\d+$`));
     const decoded = toJson(decode(readFileSync(join(examplesDir, `${name}.msgpack`))));
-    const validate = validators.get(name);
+    const validate = validators.get(message);
     assert.ok(validate(decoded), `${name}: ${ajv.errorsText(validate.errors)}`);
     assert.deepStrictEqual(decoded, readJson(join(examplesDir, `${name}.json`)));
   });

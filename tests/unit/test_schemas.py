@@ -8,13 +8,14 @@ import msgpack
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from pydantic import ValidationError
 
 from schemas import keys
 from schemas.camera import CameraInfo, Frame, Image
 from schemas.codec import DecodeError, decode, encode, encoding_of, parse_encoding
 from schemas.examples import example_messages
 from schemas.pointer import PointedPoint
-from schemas.pose import People2D
+from schemas.pose import BLAZEPOSE33, COCO17, LAYOUTS, People2D
 from schemas.registry import BY_NAME, MESSAGE_TYPES
 
 
@@ -143,3 +144,21 @@ def test_checked_in_json_schema_is_current() -> None:
     from cli.schema_cmd import stale_files
 
     assert stale_files() == [], "run `deixis schema` and commit schemas/json"
+
+
+def test_keypoints_must_belong_to_the_layout() -> None:
+    people = next(m for m in example_messages() if isinstance(m, People2D))
+    assert LAYOUTS["blazepose33"][:1] == ("nose",) and len(LAYOUTS["blazepose33"]) == 33
+    # COCO-17's joints keep their names in BlazePose's layout: code asking for them works on both.
+    assert set(COCO17) <= set(BLAZEPOSE33)
+    data = people.model_dump()
+    data["people"][0]["keypoints"]["right_index"] = {"u": 2.8, "v": 1.7, "score": 0.7}
+    with pytest.raises(ValidationError, match=r"not in layout coco17: \['right_index'\]"):
+        People2D.model_validate(data)
+    blaze = People2D.model_validate({**data, "layout": "blazepose33"})
+    assert "right_index" in blaze.people[0].keypoints
+    data["people"][0]["keypoints"]["neck"] = {"u": 2.0, "v": 0.4, "score": 0.7}
+    with pytest.raises(ValidationError, match=r"not in layout blazepose33: \['neck'\]"):
+        People2D.model_validate({**data, "layout": "blazepose33"})
+    with pytest.raises(ValidationError, match="layout"):
+        People2D.model_validate({**data, "layout": "openpose18"})
