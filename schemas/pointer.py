@@ -21,6 +21,12 @@ class PointedPoint(Message):
     raw_point: Point3 | None = Field(default=None, description="unsmoothed hit of this frame")
     shoulder: Point3 | None = None
     wrist: Point3 | None = None
+    fingertip: Point3 | None = Field(
+        default=None, description="index fingertip of this hand, when the pose layout has it"
+    )
+    eye: Point3 | None = Field(
+        default=None, description="eye on this hand's side, when the pose layout has it"
+    )
     track_id: int | None = None
     frame_seq: int = Field(ge=0)
     frame_stamp: Finite

@@ -23,15 +23,24 @@ from services.workspace.model import WorkspaceModel
 FloatArray = NDArray[np.float64]
 
 
+#: Points carried as data beside the shoulder->wrist ray when the layout has them (BlazePose):
+#: the index fingertip and the eye on the hand's side, for rays that aim with them.
+EXTRA_JOINTS = ("index", "eye")
+
+
 @dataclass(frozen=True, slots=True)
 class HandHit:
-    """`point` is set only when `reason == "ok"`; shoulder/wrist whenever they deprojected."""
+    """`point` is set only when `reason == "ok"`; shoulder/wrist whenever they deprojected, and
+    fingertip/eye (`{hand}_index`, `{hand}_eye`) too when the person has them. The ray itself
+    is shoulder->wrist whatever else is there."""
 
     hand: str
     reason: str
     point: FloatArray | None = None
     shoulder: FloatArray | None = None
     wrist: FloatArray | None = None
+    fingertip: FloatArray | None = None
+    eye: FloatArray | None = None
 
 
 def behind_surface(points: FloatArray, depth_m: NDArray[np.float64]) -> FloatArray:
@@ -53,14 +62,16 @@ def locate_hands(
     window: int,
     joint_depth_m: Mapping[str, float] | None = None,
 ) -> dict[str, HandHit]:
-    """Shoulder->wrist ray of each hand against the table plane, inside the workspace polygon.
+    """Shoulder->wrist ray of each hand against the table plane, inside the workspace polygon;
+    the hand's fingertip and eye are deprojected beside it when the layout has them.
 
     `joint_depth_m` ("shoulder", "wrist"): how far behind the visible surface the joint centre
     lies. Depth sees skin and cloth on the camera's side of a limb, so the surface points sit
     closer to the camera than the joints the person aims with, and by more at the thick shoulder
     than at the wrist: that tilts the ray. Each point is pushed back along its viewing ray.
     """
-    names = [f"{h}_{j}" for h in hands for j in ("shoulder", "wrist")]
+    joints = ("shoulder", "wrist", *EXTRA_JOINTS)
+    names = [f"{h}_{j}" for h in hands for j in joints]
     uv = np.full((len(names), 2), np.nan)
     scores = np.zeros(len(names))
     for i, name in enumerate(names):
@@ -74,9 +85,13 @@ def locate_hands(
         points = behind_surface(points, behind)
     out: dict[str, HandHit] = {}
     for k, hand in enumerate(hands):
-        i_s, i_w = 2 * k, 2 * k + 1
+        i_s, i_w, i_f, i_e = (len(joints) * k + j for j in range(4))
         shoulder = points[i_s] if valid[i_s] else None
         wrist = points[i_w] if valid[i_w] else None
+        extra = {
+            "fingertip": points[i_f] if valid[i_f] else None,
+            "eye": points[i_e] if valid[i_e] else None,
+        }
         if shoulder is None or wrist is None:
             missing = [j for j, idx in (("shoulder", i_s), ("wrist", i_w)) if not valid[idx]]
             kind = (
@@ -88,16 +103,17 @@ def locate_hands(
                 )
                 else "no_depth"
             )
-            out[hand] = HandHit(hand, f"{kind}: {' and '.join(missing)}", None, shoulder, wrist)
+            reason = f"{kind}: {' and '.join(missing)}"
+            out[hand] = HandHit(hand, reason, None, shoulder, wrist, **extra)
             continue
         hits = intersect_ray_plane(shoulder, wrist, workspace.plane)
         status = hits.reasons[0]
         if status is not RayStatus.OK:
-            out[hand] = HandHit(hand, f"ray {status.value}", None, shoulder, wrist)
+            out[hand] = HandHit(hand, f"ray {status.value}", None, shoulder, wrist, **extra)
             continue
         point = hits.points[0]
         if not bool(workspace.contains(point)[0]):
-            out[hand] = HandHit(hand, "outside workspace", None, shoulder, wrist)
+            out[hand] = HandHit(hand, "outside workspace", None, shoulder, wrist, **extra)
             continue
-        out[hand] = HandHit(hand, "ok", point, shoulder, wrist)
+        out[hand] = HandHit(hand, "ok", point, shoulder, wrist, **extra)
     return out

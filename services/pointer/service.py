@@ -190,6 +190,10 @@ class Pointer:
                             None if hit.shoulder is None else Point3.of(cam_frame, hit.shoulder)
                         ),
                         wrist=None if hit.wrist is None else Point3.of(cam_frame, hit.wrist),
+                        fingertip=(
+                            None if hit.fingertip is None else Point3.of(cam_frame, hit.fingertip)
+                        ),
+                        eye=None if hit.eye is None else Point3.of(cam_frame, hit.eye),
                         track_id=None if person is None else person.track_id,
                         frame_seq=frame.seq,
                         frame_stamp=frame.stamp,

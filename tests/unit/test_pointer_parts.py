@@ -137,3 +137,30 @@ def test_joint_depth_pushes_surface_points_back_to_the_joints() -> None:
     assert miss_pushed < miss_plain / 3
     assert pushed.shoulder is not None
     assert np.linalg.norm(pushed.shoulder - shoulder) < 0.003
+
+
+def test_fingertip_and_eye_are_carried_beside_the_shoulder_wrist_ray() -> None:
+    """A BlazePose person: the index fingertip and the hand's eye deproject beside the ray, and
+    the ray (and so the point) stays shoulder->wrist, as with a COCO-17 person."""
+    ws = WorkspaceModel.from_corners("cam0", CORNERS)
+    shoulder = np.array([0.0, -0.2, 0.6])
+    target = np.array([0.1, 0.1, 1.2])
+    wrist = shoulder + 0.5 * (target - shoulder)
+    # A fingertip off the shoulder-wrist line: used by the ray, it would move the point.
+    fingertip = wrist + np.array([0.05, 0.0, 0.08])
+    eye = np.array([0.05, -0.15, 0.5])
+    coco = {"right_shoulder": shoulder, "right_wrist": wrist}
+    blaze = {**coco, "right_index": fingertip, "right_eye": eye, "left_eye": eye + [0.06, 0, 0]}
+    depth = _depth_with(blaze)
+    hits = locate_hands(_person(blaze), ["right", "left"], depth, 0.001, INTR, ws, 0.3, 5)
+    plain = locate_hands(_person(coco), ["right"], depth, 0.001, INTR, ws, 0.3, 5)["right"]
+    right = hits["right"]
+    assert right.reason == "ok" and right.point is not None and plain.point is not None
+    assert np.allclose(right.point, plain.point)
+    assert right.fingertip is not None and np.linalg.norm(right.fingertip - fingertip) < 0.003
+    assert right.eye is not None and np.linalg.norm(right.eye - eye) < 0.003
+    assert plain.fingertip is None and plain.eye is None
+    # The left hand has no shoulder or wrist, but its eye is still there as data.
+    left = hits["left"]
+    assert left.reason.startswith("no_keypoint") and left.fingertip is None
+    assert left.eye is not None and np.linalg.norm(left.eye - (eye + [0.06, 0, 0])) < 0.003
