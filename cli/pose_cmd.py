@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from schemas.jsonview import dumps
-from schemas.pose import COCO17, Person2D
+from schemas.pose import LAYOUTS, Layout, Person2D
 from services.pose.backends import NAMES, BackendError, make_backend
 from services.pose.draw import draw_people
 from settings import Settings
@@ -32,15 +32,16 @@ def read_rgb(path: str) -> NDArray[np.uint8]:
     return np.ascontiguousarray(bgr[:, :, ::-1])
 
 
-def person_json(person: Person2D) -> dict[str, Any]:
-    """The issue's shape: score, bbox [x0, y0, x1, y1], keypoints {name: [u, v, score]}."""
+def person_json(person: Person2D, layout: Layout = "coco17") -> dict[str, Any]:
+    """The issue's shape: score, bbox [x0, y0, x1, y1], keypoints {name: [u, v, score]} in the
+    layout's order."""
     b = person.bbox
     return {
         "score": round(person.score, 4),
         "bbox": [round(b.x0, 2), round(b.y0, 2), round(b.x1, 2), round(b.y1, 2)],
         "keypoints": {
             name: [round(kp.u, 2), round(kp.v, 2), round(kp.score, 4)]
-            for name in COCO17
+            for name in LAYOUTS[layout]
             if (kp := person.keypoints.get(name)) is not None
         },
     }
@@ -68,6 +69,7 @@ def run_pose(settings: Settings, args: argparse.Namespace) -> int:
     try:
         backend = make_backend(settings)
         backend.infer(rgb)  # untimed: the first run at a new input size is slower
+        backend.reset()  # a photo is a first frame: nothing tracked from the warm-up run
         t0 = time.perf_counter()
         people = backend.infer(rgb)
         ms = (time.perf_counter() - t0) * 1000.0
@@ -85,7 +87,7 @@ def run_pose(settings: Settings, args: argparse.Namespace) -> int:
             print(f"deixis pose: cannot write {args.out}", file=sys.stderr)
             return 2
     report = {
-        "people": [person_json(p) for p in people],
+        "people": [person_json(p, backend.layout) for p in people],
         "inference_ms": round(ms, 3),
         "backend": backend.name,
     }
@@ -112,8 +114,12 @@ def run_pose(settings: Settings, args: argparse.Namespace) -> int:
 
 def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("image", help="photo (any format OpenCV reads)")
-    p.add_argument("--backend", default=None, help="movenet (default), yolo-pose, rtmpose")
-    p.add_argument("--model", default=None, help="ONNX model file (default: the bundled MoveNet)")
+    p.add_argument(
+        "--backend", default=None, help="movenet (default), blazepose, yolo-pose, rtmpose"
+    )
+    p.add_argument(
+        "--model", default=None, help="ONNX model file (default: the backend's bundled one)"
+    )
     p.add_argument("--json", action="store_true", help="print people as JSON")
     p.add_argument("--out", default=None, metavar="VIS.png", help="draw the skeletons here")
 

@@ -8,7 +8,8 @@ from numpy.typing import NDArray
 
 from schemas.pose import Person2D
 
-#: COCO-17 limbs, by keypoint name.
+#: COCO-17 limbs, by keypoint name (BlazePose's layout shares these names), then BlazePose's
+#: hands and feet; a limb is drawn when both its keypoints are there.
 SKELETON: tuple[tuple[str, str], ...] = (
     ("left_ankle", "left_knee"), ("left_knee", "left_hip"), ("right_ankle", "right_knee"),
     ("right_knee", "right_hip"), ("left_hip", "right_hip"), ("left_shoulder", "left_hip"),
@@ -16,6 +17,11 @@ SKELETON: tuple[tuple[str, str], ...] = (
     ("left_shoulder", "left_elbow"), ("left_elbow", "left_wrist"),
     ("right_shoulder", "right_elbow"), ("right_elbow", "right_wrist"), ("nose", "left_eye"),
     ("nose", "right_eye"), ("left_eye", "left_ear"), ("right_eye", "right_ear"),
+    ("left_wrist", "left_index"), ("left_wrist", "left_pinky"), ("left_index", "left_pinky"),
+    ("left_wrist", "left_thumb"), ("right_wrist", "right_index"), ("right_wrist", "right_pinky"),
+    ("right_index", "right_pinky"), ("right_wrist", "right_thumb"), ("left_ankle", "left_heel"),
+    ("left_heel", "left_foot_index"), ("right_ankle", "right_heel"),
+    ("right_heel", "right_foot_index"), ("mouth_left", "mouth_right"),
 )  # fmt: skip
 
 # RGB: the person's left in orange, right in blue, the middle in green.

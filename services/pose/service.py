@@ -13,7 +13,7 @@ import time
 
 from schemas import keys
 from schemas.camera import Frame
-from schemas.pose import People2D
+from schemas.pose import LAYOUTS, People2D
 from schemas.sim import SimTruth
 from services.pose.backends import BackendError, check_pose_settings, make_backend
 from services.pose.tracker import Tracker
@@ -39,7 +39,7 @@ async def main(node: Node) -> None:
     except BackendError as exc:
         raise ServiceFatal(str(exc)) from exc
     log.info("pose backend: %s", backend.describe())
-    tracker = Tracker(s.pose.tracker) if s.pose.tracker.enabled else None
+    tracker = Tracker(s.pose.tracker, LAYOUTS[backend.layout]) if s.pose.tracker.enabled else None
     frame_key = keys.camera_frame(s.cell, cam)
     frames = node.subscribe(frame_key, Frame, Policy.LATEST)
     publisher = node.publisher(keys.pose_people(s.cell, cam))
@@ -88,7 +88,7 @@ async def main(node: Node) -> None:
                     stamp=time.time(),
                     width=frame.info.width,
                     height=frame.info.height,
-                    layout="coco17",
+                    layout=backend.layout,
                     backend=backend.name,
                     inference_ms=ms,
                     people=people,

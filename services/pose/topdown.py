@@ -1,4 +1,5 @@
-"""Top-down pose arithmetic (RTMPose / mmpose conventions): person crops and SimCC decoding.
+"""Top-down pose arithmetic: person crops (axis-aligned, RTMPose / mmpose conventions, and
+rotated squares, MediaPipe's) and SimCC decoding.
 
 A person box is padded, widened to the model's aspect ratio and warped to the model input; the
 model answers per keypoint with two 1-D classification vectors (SimCC), `split_ratio` bins per
@@ -65,6 +66,70 @@ class Crop:
             image,
             self.matrix(),
             (self.in_w, self.in_h),
+            flags=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=(0, 0, 0),
+        )
+        return np.asarray(out, dtype=np.uint8)
+
+
+@dataclass(frozen=True, slots=True)
+class RotatedCrop:
+    """A square of `side` original pixels centred at (cx, cy), turned by `angle` so the person
+    stands upright in a `size` x `size` model input (MediaPipe's region of interest).
+
+    `angle` (radians) is the direction of the person's up in the image, clockwise from image up:
+    0 for an upright person, pi/2 for one lying with the head to the image's right. Image points
+    are in keypoint pixels (pixel i's centre at i); the model's outputs are continuous input
+    coordinates (pixel i spans [i, i + 1]), as MediaPipe's landmarks are.
+    """
+
+    cx: float
+    cy: float
+    side: float
+    angle: float
+    size: int
+
+    def axes(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Unit image vectors of the input's +x (the person's left-to-right) and +y (down)."""
+        c, s = float(np.cos(self.angle)), float(np.sin(self.angle))
+        return np.array([c, s]), np.array([-s, c])
+
+    def matrix(self) -> NDArray[np.float64]:
+        """2x3 affine, image pixels -> input pixel indices (for cv2.warpAffine)."""
+        right, down = self.axes()
+        k = self.size / max(self.side, 1e-6)
+        centre = np.array([self.cx, self.cy])
+        half = self.size / 2 - 0.5
+        return np.array(
+            [
+                [k * right[0], k * right[1], half - k * float(right @ centre)],
+                [k * down[0], k * down[1], half - k * float(down @ centre)],
+            ]
+        )
+
+    def to_original(
+        self, x: NDArray[np.float64], y: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Continuous input coordinates (the model's) -> image pixels."""
+        right, down = self.axes()
+        k = max(self.side, 1e-6) / self.size
+        dx = (np.asarray(x, dtype=np.float64) - self.size / 2) * k
+        dy = (np.asarray(y, dtype=np.float64) - self.size / 2) * k
+        return self.cx + dx * right[0] + dy * down[0], self.cy + dx * right[1] + dy * down[1]
+
+    def corners(self) -> NDArray[np.float64]:
+        """(4, 2) image corners of the square: top-left, top-right, bottom-right, bottom-left."""
+        edge = np.array([0.0, self.size, self.size, 0.0])
+        u, v = self.to_original(edge, np.roll(edge, 1))
+        return np.stack([u, v], axis=1)
+
+    def warp(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """The (size, size, 3) crop, bilinear; outside the image is black, as MediaPipe pads."""
+        out = cv2.warpAffine(
+            image,
+            self.matrix(),
+            (self.size, self.size),
             flags=cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_CONSTANT,
             borderValue=(0, 0, 0),

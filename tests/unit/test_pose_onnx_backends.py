@@ -165,7 +165,7 @@ def test_rtmpose_checks_simcc_lengths_against_input_and_split_ratio(tmp_path: Pa
         )
 
 
-@pytest.mark.parametrize("backend", ["movenet", "yolo-pose", "rtmpose"])
+@pytest.mark.parametrize("backend", ["movenet", "yolo-pose", "rtmpose", "blazepose"])
 def test_missing_corrupt_and_wrong_models_name_the_file(tmp_path: Path, backend: str) -> None:
     missing = tmp_path / "nope.onnx"
     corrupt = tmp_path / "corrupt.onnx"

@@ -1,5 +1,6 @@
-"""The bundled MoveNet on real photos: people found, arm keypoints near the HAND-LABELLED
-positions in tests/helpers/pose_labels.py (see there for how they were labelled and the tolerances)."""
+"""The bundled MoveNet and BlazePose on real photos: people found, arm keypoints near the
+HAND-LABELLED positions in tests/helpers/pose_labels.py (see there for how they were labelled and
+the tolerances). Each BlazePose test starts from a fresh state, as a first video frame."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import pytest
 from numpy.typing import NDArray
 
 from schemas.pose import Person2D
+from services.pose.backends.blazepose import BlazePoseBackend
 from services.pose.backends.movenet import MoveNetBackend
 from settings.pose import PoseSettings
 from tests.helpers.paths import DATA
@@ -29,6 +31,11 @@ from tests.helpers.pose_labels import (
 @pytest.fixture(scope="module")
 def movenet() -> Iterator[MoveNetBackend]:
     yield MoveNetBackend(PoseSettings(backend="movenet"))
+
+
+@pytest.fixture(scope="module")
+def blazepose() -> Iterator[BlazePoseBackend]:
+    yield BlazePoseBackend(PoseSettings(backend="blazepose", blazepose={"max_people": 6}))
 
 
 def rgb(name: str) -> NDArray[np.uint8]:
@@ -112,3 +119,62 @@ def test_padding_and_offset_are_undone(movenet: MoveNetBackend) -> None:
 
 def test_blank_frame_has_nobody(movenet: MoveNetBackend) -> None:
     assert movenet.infer(np.full((480, 640, 3), 90, np.uint8)) == []
+
+
+def test_blazepose_messi_one_person_arms_where_labelled(blazepose: BlazePoseBackend) -> None:
+    blazepose.reset()
+    people = blazepose.infer(rgb("messi5.jpg"))
+    assert len(people) == 1
+    assert people[0].score > 0.5
+    assert_near_labels(people[0], MESSI)
+    assert {"left_index", "right_index"} <= set(people[0].keypoints)
+
+
+@pytest.mark.parametrize(
+    ("photo", "labels"),
+    [("basketball1.png", BASKETBALL1_LEFT), ("basketball2.png", BASKETBALL2_LEFT)],
+)
+def test_blazepose_basketball_two_people_left_man_arms_where_labelled(
+    blazepose: BlazePoseBackend, photo: str, labels: Labels
+) -> None:
+    blazepose.reset()
+    people = blazepose.infer(rgb(photo))
+    assert len(people) == 2
+    left = min(people, key=lambda p: centre(p)[0])
+    right = max(people, key=lambda p: centre(p)[0])
+    assert_near_labels(left, labels)
+    x0, y0, x1, y1 = BASKETBALL_RIGHT_BOX
+    cx, cy = centre(right)
+    assert x0 <= cx <= x1 and y0 <= cy <= y1
+
+
+def test_blazepose_vtest_each_person_is_one_pedestrian(blazepose: BlazePoseBackend) -> None:
+    blazepose.reset()
+    people = blazepose.infer(rgb("vtest_frame600.png"))
+    matched: set[int] = set()
+    for p in people:
+        cx, cy = centre(p)
+        hits = [
+            i
+            for i, (x0, y0, x1, y1) in enumerate(VTEST_BOXES)
+            if x0 - 15 <= cx <= x1 + 15 and y0 - 15 <= cy <= y1 + 15
+        ]
+        assert len(hits) == 1, f"person at ({cx:.0f}, {cy:.0f}) matches labelled boxes {hits}"
+        assert hits[0] not in matched, "two regions on one pedestrian"
+        matched.add(hits[0])
+    # One landmark run per person MoveNet boxes: its five (the sixth is beyond it).
+    assert len(matched) >= 5, matched
+
+
+def test_blazepose_padding_and_offset_are_undone(blazepose: BlazePoseBackend) -> None:
+    blazepose.reset()
+    canvas = np.zeros((900, 600, 3), np.uint8)
+    canvas[300:642, 30:578] = rgb("messi5.jpg")
+    people = blazepose.infer(canvas)
+    assert len(people) == 1
+    assert_near_labels(people[0], MESSI, offset=(30, 300))
+
+
+def test_blazepose_blank_frame_has_nobody(blazepose: BlazePoseBackend) -> None:
+    blazepose.reset()
+    assert blazepose.infer(np.full((480, 640, 3), 90, np.uint8)) == []

@@ -5,6 +5,7 @@ here costs nothing and `simulated` never loads it."""
 from __future__ import annotations
 
 from services.pose.backends.base import BackendError, PoseBackend
+from services.pose.backends.blazepose import BlazePoseBackend
 from services.pose.backends.movenet import MoveNetBackend
 from services.pose.backends.rtmpose import RtmPoseBackend
 from services.pose.backends.simulated import SimulatedBackend
@@ -17,6 +18,7 @@ BACKENDS: dict[str, type[PoseBackend]] = registry(
     MoveNetBackend,
     YoloPoseBackend,
     RtmPoseBackend,
+    BlazePoseBackend,
 )
 NAMES = tuple(BACKENDS)
 

@@ -9,7 +9,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from schemas.pose import Person2D
+from schemas.pose import Layout, Person2D
 from schemas.sim import SimTruth
 from settings import Settings
 from settings.base import Section
@@ -25,7 +25,8 @@ class PoseBackend(ABC):
     name: ClassVar[str]
     #: Its own `[pose.<name>]` table, declared beside the backend (None: it has none).
     settings_class: ClassVar[type[Section] | None] = None
-    layout: ClassVar[str] = "coco17"
+    #: The keypoint names it produces (schemas.pose.LAYOUTS).
+    layout: ClassVar[Layout] = "coco17"
     #: The simulated backend reads the truth of the frame instead of the pixels.
     needs_truth: ClassVar[bool] = False
 
@@ -37,6 +38,11 @@ class PoseBackend(ABC):
     @abstractmethod
     def infer(self, image: NDArray[np.uint8], truth: SimTruth | None = None) -> list[Person2D]:
         """Persons in `image` (H, W, 3 RGB), keypoints in its pixels, missing keypoints absent."""
+
+    def reset(self) -> None:
+        """Forget what carries over between frames (a tracking backend's regions): the next
+        image is unrelated to the last, such as another photo. Stateless backends: nothing."""
+        return None
 
     def describe(self) -> str:
         """One line for the log: model file, provider, threads."""
