@@ -10,16 +10,22 @@ import cv2
 import numpy as np
 import pytest
 
-from schemas.pose import COCO17
+from schemas.pose import BLAZEPOSE33, COCO17
 from tests.helpers.paths import DATA
 from tests.helpers.pose_graphs import yolo_pose_graph
-from tests.helpers.pose_labels import BASKETBALL1_LEFT, MESSI, Labels, tolerance
+from tests.helpers.pose_labels import (
+    BASKETBALL1_LEFT,
+    BASKETBALL_RIGHT_BOX,
+    MESSI,
+    Labels,
+    tolerance,
+)
 from tests.helpers.processes import last_json_line, run_deixis
 
 pytestmark = pytest.mark.integration
 
 
-def check_shape(report: dict) -> None:  # type: ignore[type-arg]
+def check_shape(report: dict, names: tuple[str, ...] = COCO17) -> None:  # type: ignore[type-arg]
     assert set(report) == {"people", "inference_ms", "backend"}
     assert isinstance(report["inference_ms"], float) and report["inference_ms"] > 0
     for person in report["people"]:
@@ -27,7 +33,7 @@ def check_shape(report: dict) -> None:  # type: ignore[type-arg]
         assert isinstance(person["score"], float) and 0 <= person["score"] <= 1
         x0, y0, x1, y1 = person["bbox"]
         assert x0 <= x1 and y0 <= y1
-        assert set(person["keypoints"]) <= set(COCO17)
+        assert set(person["keypoints"]) <= set(names)
         for u, v, score in person["keypoints"].values():
             assert all(isinstance(x, float | int) for x in (u, v, score)) and 0 <= score <= 1
 
@@ -64,6 +70,38 @@ def test_pose_json_basketball_two_people() -> None:
     assert len(report["people"]) == 2
     left = min(report["people"], key=lambda p: p["bbox"][0])
     check_labels(left, BASKETBALL1_LEFT)
+
+
+def test_pose_json_blazepose_messi_and_basketball(tmp_path: Path) -> None:
+    out = tmp_path / "vis.png"
+    messi = run_deixis(
+        "pose", str(DATA / "messi5.jpg"), "--json", "--backend", "blazepose", "--out", str(out)
+    )
+    assert messi.returncode == 0, messi.stderr[-2000:]
+    report = last_json_line(messi.stdout)
+    check_shape(report, BLAZEPOSE33)
+    assert report["backend"] == "blazepose"
+    (person,) = report["people"]
+    check_labels(person, MESSI)
+    # The layout's order, fingertips included.
+    assert list(person["keypoints"]) == [n for n in BLAZEPOSE33 if n in person["keypoints"]]
+    assert {"left_index", "right_index", "left_eye", "right_eye"} <= set(person["keypoints"])
+    assert cv2.imread(str(out)) is not None
+    two = run_deixis("pose", str(DATA / "basketball1.png"), "--json", "--backend", "blazepose")
+    assert two.returncode == 0, two.stderr[-2000:]
+    report = last_json_line(two.stdout)
+    check_shape(report, BLAZEPOSE33)
+    assert len(report["people"]) == 2
+    left = min(report["people"], key=lambda p: p["bbox"][0])
+    right = max(report["people"], key=lambda p: p["bbox"][0])
+    check_labels(left, BASKETBALL1_LEFT)
+    x0, y0, x1, y1 = BASKETBALL_RIGHT_BOX
+    cx, cy = (right["bbox"][0] + right["bbox"][2]) / 2, (right["bbox"][1] + right["bbox"][3]) / 2
+    assert x0 <= cx <= x1 and y0 <= cy <= y1
+    missing = run_deixis(
+        "pose", str(DATA / "messi5.jpg"), "--backend", "blazepose", "--model", str(tmp_path / "x")
+    )
+    assert missing.returncode == 3 and str(tmp_path / "x") in missing.stderr
 
 
 def test_pose_cli_other_backend_and_refusals(tmp_path: Path) -> None:

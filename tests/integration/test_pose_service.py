@@ -210,3 +210,101 @@ def test_bad_frames_are_counted_and_dropped_and_good_ones_served(
             if proc.poll() is None:
                 proc.kill()
     assert proc.returncode == 0, proc.stderr.read() if proc.stderr else ""
+
+
+@pytest.mark.parametrize("kind", ["missing", "corrupt", "wrong_signature"])
+def test_unusable_blazepose_model_stops_the_service_at_start(
+    net: Net, hub: object, tmp_path: Path, kind: str
+) -> None:
+    path = tmp_path / f"landmarks-{kind}.onnx"
+    if kind == "corrupt":
+        path.write_bytes(bytes(range(256)) * 40)
+    elif kind == "wrong_signature":
+        identity_graph(path, TensorProto.FLOAT, [1, 3, 256, 256])
+    result = run_deixis(
+        "run",
+        "pose",
+        "--set",
+        "pose.backend=blazepose",
+        "--set",
+        f"pose.model={path}",
+        env=net.env,
+        timeout=60,
+    )
+    assert result.returncode == 3, result.stderr[-2000:]
+    expected = {
+        "missing": "does not exist",
+        "corrupt": "not a loadable ONNX model",
+        "wrong_signature": "wrong signature",
+    }[kind]
+    assert str(path) in result.stderr and expected in result.stderr, result.stderr[-2000:]
+    assert "BlazePose landmark" in result.stderr
+    assert "float [1, 256, 256, 3]" in result.stderr  # what the landmark model needs
+
+
+def test_blazepose_service_serves_the_blazepose_layout_and_drops_lost_people(
+    net: Net, hub: zenoh.Session
+) -> None:
+    """Two people in blazepose33 with fingertips and stable ids; a frame with nobody gets no
+    people (nothing carried over from the last frame), and they are found again after it."""
+    bgr = cv2.imread(str(DATA / "basketball1.png"), cv2.IMREAD_COLOR)
+    rgb = np.ascontiguousarray(bgr[:, :, ::-1])
+    good = Image(encoding="rgb8", width=640, height=480, data=rgb.tobytes())
+    blank = Image(encoding="rgb8", width=640, height=480, data=bytes(640 * 480 * 3))
+    frame_key = keys.camera_frame("demo", CAM)
+    watch = Watch(hub, "demo")
+    proc = subprocess.Popen(
+        deixis_cmd(
+            "run",
+            "pose",
+            "--set",
+            "pose.backend=blazepose",
+            "--set",
+            "pose.blazepose.bystander_every=1",
+            "--set",
+            "status_interval_s=0.2",
+        ),
+        cwd=ROOT,
+        env=net.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
+
+    def put(seq: int, color: Image) -> None:
+        payload, encoding = encode(_frame(seq, color))
+        hub.put(frame_key, payload, encoding=zenoh.Encoding(encoding))
+
+    try:
+        seq = 0
+        deadline = time.monotonic() + 40
+        while not watch.people and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.communicate()[1][-2000:]
+            put(seq, good)
+            seq += 1
+            time.sleep(0.3)
+        assert watch.people, "pose never answered"
+        first = next(iter(watch.people.values()))
+        assert first.backend == "blazepose" and first.layout == "blazepose33"
+        assert len(first.people) == 2
+        ids = {p.track_id for p in first.people}
+        assert None not in ids and len(ids) == 2
+        assert any("right_index" in p.keypoints for p in first.people)
+        for s, color in ((300, good), (301, blank), (302, good)):
+            put(s, color)
+            assert wait_until(lambda s=s: s in watch.people, 10), s  # type: ignore[misc]
+            time.sleep(0.2)  # one at a time: latest-only would skip a frame sent too soon
+        assert len(watch.people[300].people) == 2
+        assert watch.people[301].people == []
+        assert len(watch.people[302].people) == 2
+        assert {p.track_id for p in watch.people[302].people} == ids  # within max_misses
+    finally:
+        watch.close()
+        proc.send_signal(2)
+        try:
+            proc.wait(timeout=10)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert proc.returncode == 0, proc.stderr.read() if proc.stderr else ""
