@@ -248,6 +248,7 @@ def test_blazepose_service_serves_the_blazepose_layout_and_drops_lost_people(
     """Two people in blazepose33 with fingertips and stable ids; a frame with nobody gets no
     people (nothing carried over from the last frame), and they are found again after it."""
     bgr = cv2.imread(str(DATA / "basketball1.png"), cv2.IMREAD_COLOR)
+    assert bgr is not None
     rgb = np.ascontiguousarray(bgr[:, :, ::-1])
     good = Image(encoding="rgb8", width=640, height=480, data=rgb.tobytes())
     blank = Image(encoding="rgb8", width=640, height=480, data=bytes(640 * 480 * 3))
@@ -293,7 +294,7 @@ def test_blazepose_service_serves_the_blazepose_layout_and_drops_lost_people(
         assert any("right_index" in p.keypoints for p in first.people)
         for s, color in ((300, good), (301, blank), (302, good)):
             put(s, color)
-            assert wait_until(lambda s=s: s in watch.people, 10), s  # type: ignore[misc]
+            assert wait_until(lambda s=s: s in watch.people, 10), s
             time.sleep(0.2)  # one at a time: latest-only would skip a frame sent too soon
         assert len(watch.people[300].people) == 2
         assert watch.people[301].people == []
