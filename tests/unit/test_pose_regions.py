@@ -1,5 +1,5 @@
-"""MediaPipe-style regions: rotated square crops, and where the next one goes from hips and
-shoulders (or shoulders alone), with hand-worked numbers."""
+"""MediaPipe-style regions: rotated square crops, and where the next one goes from the alignment
+points (hips) or the shoulders alone, with hand-worked numbers."""
 
 from __future__ import annotations
 
@@ -11,17 +11,14 @@ import pytest
 from services.pose.regions import (
     RADIUS_PER_TORSO,
     TORSO_PER_SHOULDER_WIDTH,
+    region_from_alignment,
     region_from_box,
-    region_from_points,
+    region_from_shoulders,
 )
 from services.pose.topdown import RotatedCrop
 
-UPRIGHT = {
-    "left_shoulder": (345.0, 200.0),  # facing the camera: the left side on the image's right
-    "right_shoulder": (295.0, 200.0),
-    "left_hip": (335.0, 300.0),
-    "right_hip": (305.0, 300.0),
-}
+#: Facing the camera: the left shoulder on the image's right.
+SHOULDERS = {"left_shoulder": (345.0, 200.0), "right_shoulder": (295.0, 200.0)}
 
 
 def test_rotated_crop_maps_back_what_it_warps() -> None:
@@ -54,55 +51,51 @@ def test_rotated_crop_stands_a_lying_person_upright() -> None:
     assert (x, y) == pytest.approx((50 + 20 - 0.5, 50 - 0.5), abs=1.0)
 
 
-def test_hips_and_shoulders_give_centre_rotation_and_scale() -> None:
-    r = region_from_points(UPRIGHT, 256, 1.25)
-    assert r is not None and r.source == "hips"
-    assert (r.crop.cx, r.crop.cy, r.crop.angle) == pytest.approx((320.0, 300.0, 0.0))
-    assert r.torso == pytest.approx(100.0)
-    assert r.crop.side == pytest.approx(2 * RADIUS_PER_TORSO * 100.0 * 1.25)
-    # Leaning 45 degrees to the image's right: the angle follows hip -> shoulder.
-    lean = {
-        "left_shoulder": (370.0, 230.0),
-        "right_shoulder": (390.0, 250.0),
-        "left_hip": (300.0, 300.0),
-        "right_hip": (320.0, 320.0),
-    }
-    r = region_from_points(lean, 256, 1.25)
+def test_alignment_points_give_centre_rotation_and_scale() -> None:
+    # MediaPipe's rule: the mid-hip, and a point one body radius (200 px) straight up.
+    r = region_from_alignment(np.array([320.0, 300.0]), np.array([320.0, 100.0]), 256, 1.25, 95.0)
+    assert r is not None and r.source == "hips" and r.torso == 95.0
+    assert (r.crop.cx, r.crop.cy, r.crop.angle, r.crop.side) == pytest.approx(
+        (320.0, 300.0, 0.0, 500.0)
+    )
+    # Leaning 45 degrees to the image's right: the crop turns with it.
+    r = region_from_alignment(np.array([300.0, 300.0]), np.array([400.0, 200.0]), 256, 1.25)
     assert r is not None and r.crop.angle == pytest.approx(math.pi / 4)
+    assert r.crop.side == pytest.approx(2 * math.hypot(100, 100) * 1.25)
+    assert region_from_alignment(np.array([1.0, 1.0]), np.array([2.0, 2.0]), 256, 1.25) is None
 
 
 def test_shoulders_alone_when_the_hips_are_hidden() -> None:
-    shoulders = {k: v for k, v in UPRIGHT.items() if "shoulder" in k}
     torso = TORSO_PER_SHOULDER_WIDTH * 50.0
-    r = region_from_points({**shoulders, "nose": (320.0, 160.0)}, 256, 1.25)
+    r = region_from_shoulders({**SHOULDERS, "nose": (320.0, 160.0)}, 256, 1.25)
     assert r is not None and r.source == "shoulders"
     assert (r.crop.cx, r.crop.cy, r.crop.angle) == pytest.approx((320.0, 200.0 + torso, 0.0))
+    assert r.crop.side == pytest.approx(2 * RADIUS_PER_TORSO * torso * 1.25)
     assert r.torso == 0.0  # an estimate is not carried as a measured torso
     # Seen from behind, the sides trade places; up still points to the face (here the ears).
     behind = {"left_shoulder": (295.0, 200.0), "right_shoulder": (345.0, 200.0)}
     ears = {"left_ear": (305.0, 170.0), "right_ear": (335.0, 170.0)}
-    r = region_from_points({**behind, **ears}, 256, 1.25)
+    r = region_from_shoulders({**behind, **ears}, 256, 1.25)
     assert r is not None and r.crop.angle == pytest.approx(0.0)
     # No face: the prior angle decides (here: the last region was upright), else image up.
-    r = region_from_points(behind, 256, 1.25, prior_angle=0.1)
+    r = region_from_shoulders(behind, 256, 1.25, prior_angle=0.1)
     assert r is not None and r.crop.angle == pytest.approx(0.0)
-    r = region_from_points(behind, 256, 1.25)
+    r = region_from_shoulders(behind, 256, 1.25)
     assert r is not None and r.crop.cy == pytest.approx(200.0 + torso)
     # A torso measured earlier (hips seen) places the hidden hip and scales the region.
-    r = region_from_points(shoulders, 256, 1.25, prior_torso=90.0)
+    r = region_from_shoulders(SHOULDERS, 256, 1.25, prior_torso=90.0)
     assert r is not None and (r.crop.cy, r.torso) == pytest.approx((290.0, 90.0))
     assert r.crop.side == pytest.approx(2 * RADIUS_PER_TORSO * 90.0 * 1.25)
 
 
-def test_region_holds_an_outstretched_arm_and_needs_shoulders() -> None:
-    arm = {**UPRIGHT, "right_wrist": (20.0, 200.0)}  # 316 px from the mid-hip
-    r = region_from_points(arm, 256, 1.25)
+def test_shoulder_region_holds_an_outstretched_arm_and_needs_shoulders() -> None:
+    arm = {**SHOULDERS, "right_wrist": (20.0, 200.0)}
+    r = region_from_shoulders(arm, 256, 1.25, prior_torso=100.0)  # hip at (320, 300)
     assert r is not None
     assert r.crop.side == pytest.approx(2 * math.hypot(300.0, 100.0) * 1.25)
-    hips_only = {k: v for k, v in UPRIGHT.items() if "hip" in k}
-    assert region_from_points(hips_only, 256, 1.25) is None
+    assert region_from_shoulders({"left_shoulder": (300.0, 200.0)}, 256, 1.25) is None
     same = {"left_shoulder": (300.0, 200.0), "right_shoulder": (300.5, 200.0)}
-    assert region_from_points(same, 256, 1.25) is None
+    assert region_from_shoulders(same, 256, 1.25) is None
 
 
 def test_a_new_person_starts_from_an_upright_square_on_the_box() -> None:

@@ -5,10 +5,11 @@ The landmark model sees one person in a 256 x 256 upright crop. A new person's r
 from the bundled MoveNet's boxes (BlazePose's own detector does not convert to ONNX): an upright
 square on the box, 1.25 x its long side. On the test photos that frames people better than a
 region from MoveNet's hip and shoulder keypoints (wrists and elbows 2-10 px nearer the hand
-labels), which are less exact than BlazePose's own. After that
-each person's region follows from their previous landmarks (`services.pose.regions`), so a
-frame costs one landmark run per tracked person and the detector runs only when needed: when
-nobody is tracked, when a region is lost, and every `redetect_frames` frames to find newcomers.
+labels), which are less exact than BlazePose's own. After that, each person's region follows from their previous landmarks as in MediaPipe: centred on the hips,
+upright along hip -> shoulders, sized by the model's body radius, or from the shoulders alone
+when the hips are hidden (`services.pose.regions`). So a frame costs one landmark run per
+tracked person, and the detector runs only when needed: when nobody is tracked, when a region is
+lost, and every `redetect_frames` frames to find newcomers.
 
 A region whose crop the model finds no body in (pose presence below `min_presence`) is dropped
 at once and the detector looks again in the same frame: landmarks are never carried over from an
@@ -37,7 +38,13 @@ from services.pose.backends.onnx_session import (
     open_model,
 )
 from services.pose.boxes import image_bbox, iou_matrix
-from services.pose.regions import Region, region_from_box, region_from_points
+from services.pose.regions import (
+    Region,
+    mid,
+    region_from_alignment,
+    region_from_box,
+    region_from_shoulders,
+)
 from services.pose.topdown import RotatedCrop
 from settings.base import Section
 from settings.pose import PoseSettings
@@ -46,6 +53,7 @@ BUNDLED_MODEL = Path(__file__).resolve().parents[1] / "models" / "blazepose_land
 WHAT = "BlazePose landmark"
 SIZE = 256
 POINTS = 39  # 33 landmarks and 6 auxiliary (alignment) points
+HIP_CENTRE, BODY_RADIUS = 33, 34  # MediaPipe's alignment points for the next region
 VALUES = 5  # x, y, z (input pixels), visibility logit, presence logit
 INPUT = TensorSpec(("tensor(float)",), 4, {0: 1, 1: SIZE, 2: SIZE, 3: 3})
 LANDMARKS = TensorSpec(("tensor(float)",), 2, {0: 1, 1: POINTS * VALUES}, name="Identity")
@@ -102,6 +110,18 @@ class Landmarks:
         us, vs = np.asarray(inside).T if inside else self.uv[: len(BLAZEPOSE33)].T
         score = float(np.clip(self.pose_presence, 0.0, 1.0))
         return Person2D(score=score, bbox=image_bbox(us, vs, width, height), keypoints=keypoints)
+
+    def next_region(self, min_visibility: float, scale: float, last: Region) -> Region | None:
+        """Where this person will be: MediaPipe's alignment points (33: mid-hip, 34: one body
+        radius up) while the hips are seen, the shoulders alone when they are hidden; None
+        without either (the region is lost)."""
+        points = self.points(min_visibility)
+        hips = mid(points, "left_hip", "right_hip")
+        if hips is None:
+            return region_from_shoulders(points, SIZE, scale, last.torso, last.crop.angle)
+        shoulders = mid(points, "left_shoulder", "right_shoulder")
+        torso = last.torso if shoulders is None else float(np.linalg.norm(shoulders - hips))
+        return region_from_alignment(self.uv[HIP_CENTRE], self.uv[BODY_RADIUS], SIZE, scale, torso)
 
     def points(self, min_visibility: float) -> dict[str, tuple[float, float]]:
         """Visible landmarks by name, inside the image or not: what the next region follows."""
@@ -200,13 +220,7 @@ class BlazePoseBackend(PoseBackend):
         if found.pose_presence < self._own.min_presence:
             return None
         person = found.person(self._own.min_visibility, width, height)
-        nxt = region_from_points(
-            found.points(self._own.min_visibility),
-            SIZE,
-            self._own.region_scale,
-            region.torso,
-            region.crop.angle,
-        )
+        nxt = found.next_region(self._own.min_visibility, self._own.region_scale, region)
         box = np.array([person.bbox.x0, person.bbox.y0, person.bbox.x1, person.bbox.y1])
         return person, None if nxt is None else Tracked(nxt, box)
 
