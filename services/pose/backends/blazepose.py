@@ -190,9 +190,12 @@ class BlazePoseBackend(PoseBackend):
         outs = self.model.run({self._input: np.zeros((1, SIZE, SIZE, 3), np.float32)})
         for index, spec in enumerate((LANDMARKS, PRESENCE)):
             check_output_shape(self.model, outs[index], spec, index)
-        self.detector = MoveNetBackend(
-            settings, model_path=self._own.detector_model or MOVENET_MODEL
+        # The detector runs now and then, between landmark runs: its idle threads must not spin
+        # against theirs (a detection frame took twice as long with both sessions spinning).
+        quiet = settings.model_copy(
+            update={"onnx": settings.onnx.model_copy(update={"spin": False})}
         )
+        self.detector = MoveNetBackend(quiet, model_path=self._own.detector_model or MOVENET_MODEL)
         self.tracked: list[Tracked] = []
         self._frame = 0
         self._last_detect = -(10**9)
