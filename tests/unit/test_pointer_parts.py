@@ -150,7 +150,12 @@ def test_fingertip_and_eye_are_carried_beside_the_shoulder_wrist_ray() -> None:
     fingertip = wrist + np.array([0.05, 0.0, 0.08])
     eye = np.array([0.05, -0.15, 0.5])
     coco = {"right_shoulder": shoulder, "right_wrist": wrist}
-    blaze = {**coco, "right_index": fingertip, "right_eye": eye, "left_eye": eye + [0.06, 0, 0]}
+    blaze = {
+        **coco,
+        "right_index": fingertip,
+        "right_eye": eye,
+        "left_eye": eye + np.array([0.06, 0.0, 0.0]),
+    }
     depth = _depth_with(blaze)
     hits = locate_hands(_person(blaze), ["right", "left"], depth, 0.001, INTR, ws, 0.3, 5)
     plain = locate_hands(_person(coco), ["right"], depth, 0.001, INTR, ws, 0.3, 5)["right"]
@@ -163,4 +168,7 @@ def test_fingertip_and_eye_are_carried_beside_the_shoulder_wrist_ray() -> None:
     # The left hand has no shoulder or wrist, but its eye is still there as data.
     left = hits["left"]
     assert left.reason.startswith("no_keypoint") and left.fingertip is None
-    assert left.eye is not None and np.linalg.norm(left.eye - (eye + [0.06, 0, 0])) < 0.003
+    assert (
+        left.eye is not None
+        and np.linalg.norm(left.eye - (eye + np.array([0.06, 0.0, 0.0]))) < 0.003
+    )
