@@ -12,7 +12,7 @@ from types import ModuleType
 import pytest
 
 from lab.convert import blazepose, movenet
-from tests.conftest import ROOT
+from tests.helpers.paths import ROOT
 
 NOTICE = ROOT / "services" / "pose" / "models" / "NOTICE.md"
 

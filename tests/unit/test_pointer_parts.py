@@ -156,9 +156,9 @@ def test_fingertip_and_eye_are_carried_beside_the_shoulder_wrist_ray() -> None:
         "right_eye": eye,
         "left_eye": eye + np.array([0.06, 0.0, 0.0]),
     }
-    depth = _depth_with(blaze)
-    hits = locate_hands(_person(blaze), ["right", "left"], depth, 0.001, INTR, ws, 0.3, 5)
-    plain = locate_hands(_person(coco), ["right"], depth, 0.001, INTR, ws, 0.3, 5)["right"]
+    depth = depth_with(blaze)
+    hits = locate_hands(person_at(blaze), ["right", "left"], depth, 0.001, INTR, ws, 0.3, 5)
+    plain = locate_hands(person_at(coco), ["right"], depth, 0.001, INTR, ws, 0.3, 5)["right"]
     right = hits["right"]
     assert right.reason == "ok" and right.point is not None and plain.point is not None
     assert np.allclose(right.point, plain.point)

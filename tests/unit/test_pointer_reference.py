@@ -175,8 +175,8 @@ def test_pointer_takes_the_blazepose_layout_and_publishes_fingertip_and_eye() ->
     wrist = shoulder + 0.5 * (target - shoulder)
     fingertip, eye = wrist + np.array([0.04, 0.02, 0.06]), np.array([0.05, -0.15, 0.5])
     pts = {"right_shoulder": shoulder, "right_wrist": wrist}
-    depth = _depth_with({**pts, "right_index": fingertip, "right_eye": eye})
-    person = _person({**pts, "right_index": fingertip, "right_eye": eye})
+    depth = depth_with({**pts, "right_index": fingertip, "right_eye": eye})
+    person = person_at({**pts, "right_index": fingertip, "right_eye": eye})
     out = []
     for seq in range(6):
         people = People2D(
@@ -191,7 +191,7 @@ def test_pointer_takes_the_blazepose_layout_and_publishes_fingertip_and_eye() ->
             backend="blazepose",
             inference_ms=1.0,
         )
-        out = pointer.process(people, _decoded(depth, seq))
+        out = pointer.process(people, decoded_frame(depth, seq))
     by = {(m.mode, m.hand): m for m in out}
     deixis, reference = by[("deixis", "right")], by[("reference", "right")]
     for msg in (deixis, reference):
