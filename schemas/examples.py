@@ -129,7 +129,7 @@ def example_messages() -> list[Message]:
             raw_point=_p(CAM, 0.11, 0.19, 1.31),
             shoulder=_p(CAM, 0.2, -0.3, 1.9),
             wrist=_p(CAM, 0.15, -0.1, 1.6),
-            fingertip=_p(CAM, 0.14, -0.05, 1.55),
+            index_knuckle=_p(CAM, 0.14, -0.05, 1.55),
             eye=_p(CAM, 0.18, -0.5, 1.95),
             track_id=1,
             frame_seq=7,

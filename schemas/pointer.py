@@ -21,8 +21,10 @@ class PointedPoint(Message):
     raw_point: Point3 | None = Field(default=None, description="unsmoothed hit of this frame")
     shoulder: Point3 | None = None
     wrist: Point3 | None = None
-    fingertip: Point3 | None = Field(
-        default=None, description="index fingertip of this hand, when the pose layout has it"
+    index_knuckle: Point3 | None = Field(
+        default=None,
+        description="this hand's index landmark when the pose layout has one (BlazePose's "
+        "`{hand}_index`: the index finger's first knuckle, not its tip)",
     )
     eye: Point3 | None = Field(
         default=None, description="eye on this hand's side, when the pose layout has it"

@@ -30,7 +30,8 @@ COCO17: tuple[str, ...] = (
 
 #: MediaPipe BlazePose's 33 landmarks, in the model's order. Joints COCO-17 also has keep its
 #: names, so code that asks for `right_wrist` or `left_eye` works with either layout; the rest
-#: are MediaPipe's own names (the hand points: pinky, index fingertip and thumb).
+#: are MediaPipe's own names. The hand points are knuckles, not tips (MediaPipe's topology:
+#: pinky and index "#1 knuckle", thumb "#2 knuckle").
 BLAZEPOSE33: tuple[str, ...] = (
     "nose",
     "left_eye_inner",

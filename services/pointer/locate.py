@@ -24,14 +24,16 @@ FloatArray = NDArray[np.float64]
 
 
 #: Points carried as data beside the shoulder->wrist ray when the layout has them (BlazePose):
-#: the index fingertip and the eye on the hand's side, for rays that aim with them.
+#: the index landmark (BlazePose's is the finger's first knuckle, not its tip: on the simulated
+#: operator's pointing hand it sits a median 33 px from the rendered fingertip, against 3 px for
+#: the wrist) and the eye on the hand's side, for rays that aim with them.
 EXTRA_JOINTS = ("index", "eye")
 
 
 @dataclass(frozen=True, slots=True)
 class HandHit:
     """`point` is set only when `reason == "ok"`; shoulder/wrist whenever they deprojected, and
-    fingertip/eye (`{hand}_index`, `{hand}_eye`) too when the person has them. The ray itself
+    index_knuckle/eye (`{hand}_index`, `{hand}_eye`) too when the person has them. The ray itself
     is shoulder->wrist whatever else is there."""
 
     hand: str
@@ -39,7 +41,7 @@ class HandHit:
     point: FloatArray | None = None
     shoulder: FloatArray | None = None
     wrist: FloatArray | None = None
-    fingertip: FloatArray | None = None
+    index_knuckle: FloatArray | None = None
     eye: FloatArray | None = None
 
 
@@ -63,7 +65,7 @@ def locate_hands(
     joint_depth_m: Mapping[str, float] | None = None,
 ) -> dict[str, HandHit]:
     """Shoulder->wrist ray of each hand against the table plane, inside the workspace polygon;
-    the hand's fingertip and eye are deprojected beside it when the layout has them.
+    the hand's index knuckle and eye are deprojected beside it when the layout has them.
 
     `joint_depth_m` ("shoulder", "wrist"): how far behind the visible surface the joint centre
     lies. Depth sees skin and cloth on the camera's side of a limb, so the surface points sit
@@ -89,7 +91,7 @@ def locate_hands(
         shoulder = points[i_s] if valid[i_s] else None
         wrist = points[i_w] if valid[i_w] else None
         extra = {
-            "fingertip": points[i_f] if valid[i_f] else None,
+            "index_knuckle": points[i_f] if valid[i_f] else None,
             "eye": points[i_e] if valid[i_e] else None,
         }
         if shoulder is None or wrist is None:

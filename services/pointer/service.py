@@ -190,8 +190,10 @@ class Pointer:
                             None if hit.shoulder is None else Point3.of(cam_frame, hit.shoulder)
                         ),
                         wrist=None if hit.wrist is None else Point3.of(cam_frame, hit.wrist),
-                        fingertip=(
-                            None if hit.fingertip is None else Point3.of(cam_frame, hit.fingertip)
+                        index_knuckle=(
+                            None
+                            if hit.index_knuckle is None
+                            else Point3.of(cam_frame, hit.index_knuckle)
                         ),
                         eye=None if hit.eye is None else Point3.of(cam_frame, hit.eye),
                         track_id=None if person is None else person.track_id,

@@ -9,7 +9,7 @@ from services.runtime.manifest import KeyUse, Manifest, Policy, announced
 
 MANIFEST = Manifest(
     "pose",
-    "people and their COCO-17 keypoints in each frame",
+    "people and their keypoints (COCO-17, or BlazePose's 33) in each frame",
     (
         KeyUse(
             "subscribe",

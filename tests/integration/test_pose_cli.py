@@ -83,7 +83,7 @@ def test_pose_json_blazepose_messi_and_basketball(tmp_path: Path) -> None:
     assert report["backend"] == "blazepose"
     (person,) = report["people"]
     check_labels(person, MESSI)
-    # The layout's order, fingertips included.
+    # The layout's order, hand points included.
     assert list(person["keypoints"]) == [n for n in BLAZEPOSE33 if n in person["keypoints"]]
     assert {"left_index", "right_index", "left_eye", "right_eye"} <= set(person["keypoints"])
     assert cv2.imread(str(out)) is not None

@@ -245,7 +245,7 @@ def test_unusable_blazepose_model_stops_the_service_at_start(
 def test_blazepose_service_serves_the_blazepose_layout_and_drops_lost_people(
     net: Net, hub: zenoh.Session
 ) -> None:
-    """Two people in blazepose33 with fingertips and stable ids; a frame with nobody gets no
+    """Two people in blazepose33 with hand points and stable ids; a frame with nobody gets no
     people (nothing carried over from the last frame), and they are found again after it."""
     bgr = cv2.imread(str(DATA / "basketball1.png"), cv2.IMREAD_COLOR)
     assert bgr is not None

@@ -139,20 +139,20 @@ def test_joint_depth_pushes_surface_points_back_to_the_joints() -> None:
     assert np.linalg.norm(pushed.shoulder - shoulder) < 0.003
 
 
-def test_fingertip_and_eye_are_carried_beside_the_shoulder_wrist_ray() -> None:
-    """A BlazePose person: the index fingertip and the hand's eye deproject beside the ray, and
+def test_index_knuckle_and_eye_are_carried_beside_the_shoulder_wrist_ray() -> None:
+    """A BlazePose person: the index landmark and the hand's eye deproject beside the ray, and
     the ray (and so the point) stays shoulder->wrist, as with a COCO-17 person."""
     ws = WorkspaceModel.from_corners("cam0", CORNERS)
     shoulder = np.array([0.0, -0.2, 0.6])
     target = np.array([0.1, 0.1, 1.2])
     wrist = shoulder + 0.5 * (target - shoulder)
-    # A fingertip off the shoulder-wrist line: used by the ray, it would move the point.
-    fingertip = wrist + np.array([0.05, 0.0, 0.08])
+    # A knuckle off the shoulder-wrist line: used by the ray, it would move the point.
+    knuckle = wrist + np.array([0.05, 0.0, 0.08])
     eye = np.array([0.05, -0.15, 0.5])
     coco = {"right_shoulder": shoulder, "right_wrist": wrist}
     blaze = {
         **coco,
-        "right_index": fingertip,
+        "right_index": knuckle,
         "right_eye": eye,
         "left_eye": eye + np.array([0.06, 0.0, 0.0]),
     }
@@ -162,12 +162,13 @@ def test_fingertip_and_eye_are_carried_beside_the_shoulder_wrist_ray() -> None:
     right = hits["right"]
     assert right.reason == "ok" and right.point is not None and plain.point is not None
     assert np.allclose(right.point, plain.point)
-    assert right.fingertip is not None and np.linalg.norm(right.fingertip - fingertip) < 0.003
+    assert right.index_knuckle is not None
+    assert np.linalg.norm(right.index_knuckle - knuckle) < 0.003
     assert right.eye is not None and np.linalg.norm(right.eye - eye) < 0.003
-    assert plain.fingertip is None and plain.eye is None
+    assert plain.index_knuckle is None and plain.eye is None
     # The left hand has no shoulder or wrist, but its eye is still there as data.
     left = hits["left"]
-    assert left.reason.startswith("no_keypoint") and left.fingertip is None
+    assert left.reason.startswith("no_keypoint") and left.index_knuckle is None
     assert (
         left.eye is not None
         and np.linalg.norm(left.eye - (eye + np.array([0.06, 0.0, 0.0]))) < 0.003

@@ -165,18 +165,18 @@ def test_pointer_modes_are_checked() -> None:
         load_settings(overrides=["pointer.modes=[]"])
 
 
-def test_pointer_takes_the_blazepose_layout_and_publishes_fingertip_and_eye() -> None:
+def test_pointer_takes_the_blazepose_layout_and_publishes_index_and_eye() -> None:
     """Both modes run on a blazepose33 person as on a coco17 one (shoulder->wrist); deixis mode
-    carries the hand's fingertip and eye in its PointedPoint, reference mode does not."""
+    carries the hand's index knuckle and eye in its PointedPoint, reference mode does not."""
     settings = load_settings(overrides=['pointer.modes=["deixis", "reference"]'])
     pointer = Pointer(settings, WorkspaceModel.from_corners("cam0", TILTED))
     shoulder = np.array([0.0, -0.2, 0.6])
     target = _tilt(np.array([0.1, 0.1, 1.2]))
     wrist = shoulder + 0.5 * (target - shoulder)
-    fingertip, eye = wrist + np.array([0.04, 0.02, 0.06]), np.array([0.05, -0.15, 0.5])
+    knuckle, eye = wrist + np.array([0.04, 0.02, 0.06]), np.array([0.05, -0.15, 0.5])
     pts = {"right_shoulder": shoulder, "right_wrist": wrist}
-    depth = depth_with({**pts, "right_index": fingertip, "right_eye": eye})
-    person = person_at({**pts, "right_index": fingertip, "right_eye": eye})
+    depth = depth_with({**pts, "right_index": knuckle, "right_eye": eye})
+    person = person_at({**pts, "right_index": knuckle, "right_eye": eye})
     out = []
     for seq in range(6):
         people = People2D(
@@ -197,9 +197,9 @@ def test_pointer_takes_the_blazepose_layout_and_publishes_fingertip_and_eye() ->
     for msg in (deixis, reference):
         assert msg.valid and msg.point is not None
         assert np.linalg.norm(np.array(msg.point.as_tuple()) - target) < 0.03
-    assert deixis.fingertip is not None and deixis.eye is not None
-    assert np.linalg.norm(np.array(deixis.fingertip.as_tuple()) - fingertip) < 0.003
+    assert deixis.index_knuckle is not None and deixis.eye is not None
+    assert np.linalg.norm(np.array(deixis.index_knuckle.as_tuple()) - knuckle) < 0.003
     assert np.linalg.norm(np.array(deixis.eye.as_tuple()) - eye) < 0.003
-    assert deixis.fingertip.frame == "camera:cam0"
-    assert reference.fingertip is None and reference.eye is None
-    assert by[("deixis", "left")].fingertip is None
+    assert deixis.index_knuckle.frame == "camera:cam0"
+    assert reference.index_knuckle is None and reference.eye is None
+    assert by[("deixis", "left")].index_knuckle is None

@@ -1,5 +1,5 @@
-"""The bundled BlazePose GHUM full landmark model (Apache-2.0): 33 landmarks with eyes, index
-fingertips, pinkies and thumbs, top-down on a region per person, as MediaPipe tracks.
+"""The bundled BlazePose GHUM full landmark model (Apache-2.0): 33 landmarks with eyes and hand
+points (index and pinky knuckles, thumb), top-down on a region per person, as MediaPipe tracks.
 
 The landmark model sees one person in a 256 x 256 upright crop. A new person's region comes
 from the bundled MoveNet's boxes (BlazePose's own detector does not convert to ONNX): an upright
