@@ -7,10 +7,10 @@ the mid-hip and point 34 one body radius away along the hip -> shoulder directio
 photos at the mid-hip and 1.6-2.0 torso lengths above it). `region_from_alignment` is that rule.
 
 Followed that way, the region is stable: on 150 frames of the simulated operator (the faceless
-render, legs behind the table), 3 re-detections, 3 frames with left and right swapped and 5-9 px shoulder error,
-against 13 re-detections, 21 swaps and 20-24 px for a region sized from the hip-shoulder distance
-alone, and 51 swaps for MoveNet's box every frame: the hip estimate moves with the crop, so a
-size taken from it feeds back, while the model's own radius does not.
+render, legs behind the table), 3 re-detections, 3 frames with left and right swapped and 5-9 px
+shoulder error, against 13 re-detections, 21 swaps and 20-24 px for a region sized from the
+hip-shoulder distance alone, and 51 swaps for MoveNet's box every frame: the hip estimate moves
+with the crop, so a size taken from it feeds back, while the model's own radius does not.
 
 When the hips are hidden (not visible, say behind a table edge), `region_from_shoulders` turns
 the region across the shoulder line (up towards the face) and puts the hip one torso length below
