@@ -5,11 +5,12 @@ The landmark model sees one person in a 256 x 256 upright crop. A new person's r
 from the bundled MoveNet's boxes (BlazePose's own detector does not convert to ONNX): an upright
 square on the box, 1.25 x its long side. On the test photos that frames people better than a
 region from MoveNet's hip and shoulder keypoints (wrists and elbows 2-10 px nearer the hand
-labels), which are less exact than BlazePose's own. After that, each person's region follows from their previous landmarks as in MediaPipe: centred on the hips,
-upright along hip -> shoulders, sized by the model's body radius, or from the shoulders alone
-when the hips are hidden (`services.pose.regions`). So a frame costs one landmark run per
-tracked person, and the detector runs only when needed: when nobody is tracked, when a region is
-lost, and every `redetect_frames` frames to find newcomers.
+labels), which are less exact than BlazePose's own. After that, each person's region follows
+from their previous landmarks as in MediaPipe: centred on the hips, upright along
+hip -> shoulders, sized by the model's body radius, or from the shoulders alone when the hips
+are hidden (`services.pose.regions`). So a frame costs one landmark run per tracked person, and
+the detector runs only when needed: when nobody is tracked, when a region is lost, and every
+`redetect_frames` frames to find newcomers.
 
 A region whose crop the model finds no body in (pose presence below `min_presence`) is dropped
 at once and the detector looks again in the same frame: landmarks are never carried over from an
