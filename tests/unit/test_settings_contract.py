@@ -27,8 +27,11 @@ def _cell(tmp_path: Path, text: str) -> Path:
 
 def test_an_old_spelling_loads_with_a_warning_naming_the_new_one(tmp_path: Path) -> None:
     cell = _cell(tmp_path, "[workspace.aruco]\nsamples = 7\n[workspace.web]\nport = 0\n")
-    with pytest.warns(SettingsDeprecation, match="`workspace.aruco` is now `calibrate.aruco`"):
+    with pytest.warns(SettingsDeprecation) as record:
         settings = load_settings(cell, environ={})
+    said = [str(w.message) for w in record]
+    assert any("`workspace.aruco` is now `calibrate.aruco`" in m for m in said), said
+    assert any("`workspace.web` is now `calibrate.web`" in m for m in said), said
     assert settings.calibrate.aruco.samples == 7
     assert settings.calibrate.web.port == 0
 
