@@ -20,6 +20,7 @@ from schemas.pose import LAYOUTS, Layout, Person2D
 from services.pose.backends import NAMES, BackendError, make_backend
 from services.pose.draw import draw_people
 from settings import Settings
+from settings.pose import PoseSettings
 
 
 def read_rgb(path: str) -> NDArray[np.uint8]:
@@ -49,7 +50,9 @@ def person_json(person: Person2D, layout: Layout = "coco17") -> dict[str, Any]:
 
 def run_pose(settings: Settings, args: argparse.Namespace) -> int:
     pose = settings.pose
-    backend_name = args.backend or (pose.backend if pose.backend != "simulated" else "movenet")
+    # A cell on the simulated backend (tests) still reads photos with the shipped default model.
+    shipped = str(PoseSettings.model_fields["backend"].default)
+    backend_name = args.backend or (pose.backend if pose.backend != "simulated" else shipped)
     if backend_name == "simulated" or backend_name not in NAMES:
         choices = ", ".join(n for n in NAMES if n != "simulated")
         print(
@@ -115,7 +118,9 @@ def run_pose(settings: Settings, args: argparse.Namespace) -> int:
 def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("image", help="photo (any format OpenCV reads)")
     p.add_argument(
-        "--backend", default=None, help="movenet (default), blazepose, yolo-pose, rtmpose"
+        "--backend",
+        default=None,
+        help="the cell's pose.backend (default blazepose), movenet, yolo-pose, rtmpose",
     )
     p.add_argument(
         "--model", default=None, help="ONNX model file (default: the backend's bundled one)"

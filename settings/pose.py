@@ -20,9 +20,12 @@ class OnnxRuntimeSettings(Section):
         description="cuda, openvino, cpu or full onnxruntime provider names; cpu is always last",
     )
     inter_op_threads: int = Field(default=1, ge=1)
+    # Off by default: on a cell PC the model shares the cores with the camera and the pointer, and
+    # spinning threads starve them (2 cores, demo cell, BlazePose: inference median 114 ms with
+    # spinning, 50 ms without). A machine with cores to spare may turn it on for a little latency.
     spin: bool = Field(
-        default=True,
-        description="idle intra-op threads spin (onnxruntime's default); off frees CPU, costs latency",
+        default=False,
+        description="idle intra-op threads spin (onnxruntime's own default); costs CPU on few cores",
     )
 
 
@@ -40,7 +43,10 @@ class TrackerSettings(Section):
 class PoseSettings(PluginSection):
     section_name: ClassVar[str] = "pose"
 
-    backend: str = "simulated"
+    backend: str = Field(
+        default="blazepose",
+        description="a registered pose backend; simulated reads the sim's truth",
+    )
     model: str | None = Field(default=None, description="ONNX file; movenet: the bundled one")
     threads: int = Field(default=0, ge=0, description="0 = number of cores")
     min_person_score: float = Field(default=0.2, ge=0, le=1)

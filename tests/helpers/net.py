@@ -9,6 +9,10 @@ from dataclasses import dataclass
 
 from settings import Settings, load_settings
 
+TEST_POSE_BACKEND = "simulated"
+"""The demo cell runs BlazePose; the tests that need speed (and the sim's truth) run this one. A test
+that means the real model says so with its own `pose.backend` override, which comes later and wins."""
+
 
 def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
@@ -31,6 +35,7 @@ class Net:
         env = {k: v for k, v in os.environ.items() if not k.startswith("DEIXIS_")}
         env["DEIXIS_ZENOH__HUB"] = self.endpoint
         env["DEIXIS_ZENOH__CONNECT"] = json.dumps([self.endpoint])
+        env["DEIXIS_POSE__BACKEND"] = TEST_POSE_BACKEND
         env["PYTHONUNBUFFERED"] = "1"
         return env
 
@@ -38,4 +43,5 @@ class Net:
         return [f"zenoh.hub={self.endpoint}", f'zenoh.connect=["{self.endpoint}"]']
 
     def settings(self, *extra: str) -> Settings:
-        return load_settings(None, [*self.overrides(), *extra], environ={})
+        pose = f"pose.backend={TEST_POSE_BACKEND}"
+        return load_settings(None, [pose, *self.overrides(), *extra], environ={})

@@ -21,7 +21,7 @@ from schemas import keys
 from services.runtime.manifest import Declared, KeyUse, Manifest, Policy
 from services.runtime.node import Node
 from services.runtime.session import open_hub
-from settings import Settings, load_settings
+from settings import Settings
 from tests.helpers.net import Net, free_port
 from tests.helpers.paths import ROOT
 from tests.helpers.processes import deixis_cmd, wait_until
@@ -69,7 +69,7 @@ class Run:
         return [self.args[i + 1] for i, a in enumerate(self.args) if a == "--set"]
 
     def settings(self, net: Net) -> Settings:
-        return load_settings(None, [*net.overrides(), *self.overrides()], environ={})
+        return net.settings(*self.overrides())
 
     def text(self) -> str:
         return self.log.read_text(errors="replace")

@@ -45,9 +45,16 @@ def check_labels(person: dict, labels: Labels) -> None:  # type: ignore[type-arg
         assert math.dist((ku, kv), (u, v)) <= tolerance(name), (name, ku, kv)
 
 
-def test_pose_json_messi_and_drawing(tmp_path: Path) -> None:
+def test_pose_json_messi_default_backend_and_movenet(tmp_path: Path) -> None:
+    default = run_deixis("pose", str(DATA / "messi5.jpg"), "--json", timeout=60)
+    assert default.returncode == 0, default.stderr[-2000:]
+    report = last_json_line(default.stdout)
+    check_shape(report, BLAZEPOSE33)
+    assert report["backend"] == "blazepose"  # the demo cell's backend, as `deixis up` runs it
     out = tmp_path / "vis.png"
-    result = run_deixis("pose", str(DATA / "messi5.jpg"), "--json", "--out", str(out), timeout=60)
+    result = run_deixis(
+        "pose", str(DATA / "messi5.jpg"), "--json", "--backend", "movenet", "--out", str(out)
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     report = last_json_line(result.stdout)
     check_shape(report)

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 import pytest
 
 from schemas import keys
-from tests.helpers.net import free_port
+from tests.helpers.net import TEST_POSE_BACKEND, free_port
 from tests.helpers.paths import ROOT
 from tests.helpers.processes import deixis_cmd, last_json_line, run_deixis
 
@@ -48,6 +48,7 @@ def test_up_with_every_service_a_client_of_one_router(router: str) -> None:
     env = {k: v for k, v in os.environ.items() if not k.startswith("DEIXIS_")}
     env.update(
         PYTHONUNBUFFERED="1",
+        DEIXIS_POSE__BACKEND=TEST_POSE_BACKEND,
         DEIXIS_ZENOH__MODE="client",
         DEIXIS_ZENOH__CONNECT=json.dumps([router]),
         DEIXIS_ZENOH__LISTEN="[]",
