@@ -34,6 +34,12 @@ def register(p: argparse.ArgumentParser) -> None:
         default=60.0,
         help="live: seconds to wait for each gesture and for the markers (default 60)",
     )
+    e.add_argument(
+        "--hold",
+        type=float,
+        default=None,
+        help="sim: seconds each gesture holds (default: N points at the pipeline's expected rate)",
+    )
     e.add_argument("--json", action="store_true", help="print the summary JSON as the last line")
     e.add_argument("--out", default=None, help="write results.json, results.md and PNG plots here")
     e.add_argument(

@@ -33,12 +33,12 @@ from lab.evaluate.accuracy import (
     Gesture,
     SampleKey,
     SimSampler,
-    hold_seconds,
     plan,
     results,
     script_steps,
 )
 from lab.evaluate.cell import MODES
+from lab.evaluate.holds import hold_seconds
 from lab.evaluate.stats import summarize
 from lab.evaluate.toml_literal import override
 from schemas.base import Point3

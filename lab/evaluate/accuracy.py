@@ -37,9 +37,6 @@ PAPER_REFERENCE_MEAN_M: dict[HandRole, tuple[float, float]] = {
     "dominant": (0.030, 0.033),
     "non_dominant": (0.064, 0.067),
 }
-#: Hold length margin of the scripted gestures: frames the pipeline drops must not cost samples.
-HOLD_MARGIN = 1.4
-HOLD_EXTRA_S = 0.5
 
 Vec = np.ndarray
 
@@ -119,11 +116,6 @@ def plan(targets: Sequence[str], roles: Sequence[HandRole], dominant: Hand) -> l
         for target in targets:
             out.append(Gesture(len(out), target, role, side_of(role, dominant)))
     return out
-
-
-def hold_seconds(samples: int, fps: float) -> float:
-    """Scripted hold: N frames with a margin for frames the pipeline drops, plus settling."""
-    return HOLD_MARGIN * samples / fps + HOLD_EXTRA_S
 
 
 def script_steps(gestures: Sequence[Gesture], hold_s: float) -> list[dict[str, Any]]:

@@ -29,7 +29,6 @@ from lab.evaluate.accuracy import (
     SampleKey,
     SimSampler,
     check_samples,
-    hold_seconds,
     markdown,
     parse_hands,
     parse_targets,
@@ -41,6 +40,7 @@ from lab.evaluate.accuracy import (
 from lab.evaluate.cell import MODES, EvalCell, point_keys, pump_points
 from lab.evaluate.correction_analysis import corrected_loo, fit_correction
 from lab.evaluate.errors import EvaluationError, ProtocolError
+from lab.evaluate.holds import hold_seconds, pipeline_rate_hz
 from lab.evaluate.report import dumps, out_dir, write_json, write_markdown
 from lab.evaluate.toml_literal import override
 from schemas import keys
@@ -73,6 +73,7 @@ class Options:
     dominant: Hand
     timeout_s: float
     out: Path | None
+    hold_s: float | None = None
 
 
 @dataclass
@@ -117,7 +118,12 @@ def options(settings: Settings, args: argparse.Namespace) -> Options:
         out = out_dir(args.out) if args.out else None
     except (NotADirectoryError, OSError) as exc:
         raise ProtocolError(f"--out {args.out}: {exc}") from exc
-    return Options(source, samples, targets, roles, dominant, timeout_s, out)
+    hold_s = None if args.hold is None else float(args.hold)
+    if hold_s is not None and not 0.0 < hold_s <= 60.0:
+        raise ProtocolError(f"--hold {args.hold}: give seconds in 0..60")
+    if hold_s is not None and source != "sim":
+        raise ProtocolError("--hold: the simulated operator's hold; live collection waits for N")
+    return Options(source, samples, targets, roles, dominant, timeout_s, out, hold_s)
 
 
 # --- running the cell ---------------------------------------------------------------------------
@@ -256,7 +262,7 @@ async def _run(opts: Options, args: argparse.Namespace, settings: Settings) -> O
     extra: dict[str, Any] = {}
     if opts.source == "sim":
         gestures = plan(opts.targets, opts.roles, opts.dominant)
-        hold = hold_seconds(opts.samples, settings.camera.fps)
+        hold = opts.hold_s or hold_seconds(opts.samples, pipeline_rate_hz(settings))
         protocol = [
             override("sim.script.steps", script_steps(gestures, hold)),
             override("sim.script.loop", False),

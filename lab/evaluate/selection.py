@@ -22,6 +22,7 @@ from typing import Any, Literal
 
 from lab.evaluate.cell import MODES, EvalCell, snap_prefix
 from lab.evaluate.errors import EvaluationError
+from lab.evaluate.holds import hold_seconds, pipeline_rate_hz
 from lab.evaluate.selection_scoring import Outcome
 from lab.evaluate.toml_literal import override
 from schemas import keys
@@ -39,9 +40,6 @@ from settings import Settings, load_settings
 #: stability window often closes while the hand is still settling.
 PAUSE_S = 0.5
 LOWER_S = 0.4
-#: The accuracy protocol's hold rule: N samples at the camera rate with 40 % to spare, + 0.5 s.
-HOLD_SPARE = 1.4
-HOLD_EXTRA_S = 0.5
 #: Budget for the services to start and both modes to publish points.
 READY_TIMEOUT_S = 120.0
 #: No simulation truth for this long: the camera is gone.
@@ -89,10 +87,10 @@ class Timing:
 
 def protocol_timing(settings: Settings, hold_s: float | None = None) -> Timing:
     """The operator's raise and settle; a hold long enough for the stability window
-    (`snap.window` samples at `camera.fps`) plus margin, unless `hold_s` is given."""
+    (`snap.window` samples at the pipeline's rate) plus margin, unless `hold_s` is given."""
     op = settings.sim.operator
-    window, fps = settings.snap.window, settings.camera.fps
-    hold = hold_s if hold_s is not None else HOLD_SPARE * window / fps + HOLD_EXTRA_S
+    rate = pipeline_rate_hz(settings)
+    hold = hold_s if hold_s is not None else hold_seconds(settings.snap.window, rate)
     return Timing(PAUSE_S, op.raise_s, op.settle_s, round(hold, 3), LOWER_S)
 
 

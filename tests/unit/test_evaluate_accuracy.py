@@ -13,7 +13,6 @@ from lab.evaluate.accuracy import (
     SimSampler,
     check_samples,
     first_n,
-    hold_seconds,
     markdown,
     parse_hands,
     parse_targets,
@@ -22,6 +21,7 @@ from lab.evaluate.accuracy import (
     script_steps,
 )
 from lab.evaluate.accuracy_plots import idw
+from lab.evaluate.holds import hold_seconds, pipeline_rate_hz
 from lab.evaluate.live import PromptedGesture, Stage
 from schemas.base import WORKPLANE_FRAME, Point3
 from schemas.pointer import PointedPoint
@@ -81,6 +81,16 @@ def test_plan_is_dominant_first_then_the_other_hand_of_this_operator() -> None:
 def test_hold_leaves_room_for_n_frames_and_a_margin() -> None:
     assert hold_seconds(100, 30.0) == pytest.approx(1.4 * 100 / 30 + 0.5)
     assert hold_seconds(8, 15.0) * 15.0 > 8
+
+
+def test_holds_are_sized_for_a_model_at_half_the_camera_rate() -> None:
+    from settings import load_settings
+
+    simulated = load_settings(None, ["pose.backend=simulated"], environ={})
+    model = load_settings(None, ["pose.backend=blazepose", "camera.fps=30"], environ={})
+    assert pipeline_rate_hz(simulated) == simulated.camera.fps
+    assert pipeline_rate_hz(model) == 15.0
+    assert hold_seconds(100, pipeline_rate_hz(model)) > hold_seconds(100, 30.0)
 
 
 @pytest.mark.parametrize("handedness", ["right", "left"])

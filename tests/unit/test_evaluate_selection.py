@@ -325,10 +325,16 @@ def _spec(overrides: list[str], targets: tuple[str, ...], strategy: str) -> Roun
 
 def test_timing_holds_for_the_stability_window_and_keeps_the_operators_raise() -> None:
     s = load_settings(
-        None, ["camera.fps=15", "snap.window=15", "sim.operator.raise_s=1.1"], environ={}
+        None,
+        ["camera.fps=15", "snap.window=15", "sim.operator.raise_s=1.1", "pose.backend=simulated"],
+        environ={},
     )
     t = protocol_timing(s)
     assert t.hold_s == pytest.approx(1.4 * 15 / 15 + 0.5)
+    model = protocol_timing(
+        s.model_copy(update={"pose": s.pose.model_copy(update={"backend": "blazepose"})})
+    )
+    assert model.hold_s == pytest.approx(1.4 * 15 / 7.5 + 0.5)  # a model keeps half the rate
     assert t.raise_s == 1.1 and t.settle_s == s.sim.operator.settle_s
     assert t.length_s == pytest.approx(t.pause_s + t.raise_s + t.settle_s + t.hold_s + t.lower_s)
     assert protocol_timing(s, hold_s=3.0).hold_s == 3.0
