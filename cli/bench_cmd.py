@@ -27,7 +27,7 @@ def add_bench_args(parser: argparse.ArgumentParser, *, seconds: float, everythin
     parser.add_argument(
         "--pose-backend",
         default=None,
-        help="pose backend to measure (default the cell's; its simulated one becomes movenet)",
+        help="pose backend in the pipeline (default the cell's: blazepose in the demo cell)",
     )
     if everything:
         parser.add_argument(

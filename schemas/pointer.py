@@ -11,6 +11,8 @@ class PointedPoint(Message):
     """The pointed point on the table plane, in the camera frame and (when known) the workplane."""
 
     schema_name = "PointedPoint"
+    #: 2: the optional `index_knuckle` and `eye` points of a layout that has them.
+    schema_version = 2
 
     camera_id: str = Field(min_length=1)
     hand: Hand

@@ -115,6 +115,8 @@ class People2D(Message):
         json_schema_extra={"x-deixis-layouts": {k: list(v) for k, v in LAYOUTS.items()}}
     )
     schema_name = "People2D"
+    #: 2: `layout` (blazepose33 beside coco17). A strict version-1 reader would refuse the field.
+    schema_version = 2
 
     camera_id: str = Field(min_length=1)
     frame_seq: int = Field(ge=0)

@@ -6,7 +6,8 @@ hub in this process and reports, over one measured window after a warm-up: laten
 gesture through the real gesture-pick server, peak RSS per service, and, on the same hub once
 the services have stopped, a raw Zenoh ping-pong of a payload the size of the run's Frame
 message, the floor under every hop. When the pipeline's pose backend is the simulated one (no
-model), the run ends with in-process movenet inference, the figure its pose hop leaves out.
+model), the run ends with in-process inference of the shipped default model, the figure its pose
+hop leaves out.
 `pipeline` is the same run without snap, the floor and the model.
 
 Every stamp compared comes from one host's clock: the frame's capture stamp (camera), the
@@ -356,7 +357,8 @@ def model_inference(args: argparse.Namespace, overrides: list[str]) -> dict[str,
     """In-process inference of the pose model a model-free pipeline stood in for.
 
     With the simulated pose backend the People2D hop has no model in it; this is the figure to
-    add to it, measured as `deixis bench pose` does (movenet at 640x480, after the run).
+    add to it, measured as `deixis bench pose` does (the shipped default model at 640x480, after
+    the run).
     """
     if args.model_runs == 0:
         return None

@@ -3,8 +3,8 @@
 Both on 640x480 frames of the simulated cell. Inference is `backend.infer` alone (letterbox,
 model, decode) on frames rendered beforehand. End to end is the camera's capture stamp to the
 moment this process receives the People2D for that frame, through the real camera and pose
-processes. The configured backend is measured; `simulated` (the demo default) becomes movenet,
-since a benchmark of a model-free backend says nothing.
+processes. The configured backend is measured; `simulated` (a test backend) becomes the shipped
+default (blazepose), since a benchmark of a model-free backend says nothing.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from services.pose.backends.onnx_session import default_threads
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
 from settings import Settings
+from settings.pose import PoseSettings
 
 log = logging.getLogger(__name__)
 
@@ -51,8 +52,8 @@ def median_p99(values: list[float]) -> dict[str, float | None]:
 def bench_overrides(settings: Settings, overrides: list[str]) -> list[str]:
     """The --set list for the measured backend at 640x480."""
     extra = [f"camera.width={WIDTH}", f"camera.height={HEIGHT}"]
-    if settings.pose.backend == "simulated":
-        extra.append("pose.backend=movenet")
+    if settings.pose.backend == "simulated":  # no model to time: the shipped default's instead
+        extra.append(f"pose.backend={PoseSettings.model_fields['backend'].default}")
     return [*overrides, *extra]
 
 
