@@ -127,14 +127,29 @@ def script_steps(gestures: Sequence[Gesture], hold_s: float) -> list[dict[str, A
 
 
 @dataclass(frozen=True, slots=True)
+class RayPoints:
+    """A deixis point's own geometry (camera frame, metres): its unsmoothed hit and the points
+    that other rays could aim with, kept so `lab/evaluate/rays.py` can measure those rays on
+    the same frames. None where the pointer published none."""
+
+    raw_point: Vec | None = None
+    shoulder: Vec | None = None
+    wrist: Vec | None = None
+    index_knuckle: Vec | None = None
+    eye: Vec | None = None
+
+
+@dataclass(frozen=True, slots=True)
 class Sample:
-    """One gestured point beside its ground truth; each pair in one frame (camera, workplane)."""
+    """One gestured point beside its ground truth; each pair in one frame (camera, workplane).
+    `rays`: the deixis mode's PointedPoint geometry (None for the other modes)."""
 
     frame_seq: int
     point_camera: Vec
     truth_camera: Vec
     point_workplane: Vec | None
     truth_workplane: Vec | None
+    rays: RayPoints | None = None
 
     @property
     def error_camera_m(self) -> float:
@@ -152,11 +167,24 @@ def _vec(p: Any) -> Vec | None:
 
 
 def sample_of(point: PointedPoint, truth_camera: Vec, truth_workplane: Vec | None) -> Sample:
-    """A valid point as a sample against a truth (the caller checked validity)."""
+    """A valid point as a sample against a truth (the caller checked validity); a deixis
+    point keeps its ray geometry beside it."""
     cam = _vec(point.point)
     if cam is None:
         raise ValueError("a sample needs a valid point")
-    return Sample(point.frame_seq, cam, truth_camera, _vec(point.point_workplane), truth_workplane)
+    rays = (
+        RayPoints(
+            _vec(point.raw_point),
+            _vec(point.shoulder),
+            _vec(point.wrist),
+            _vec(point.index_knuckle),
+            _vec(point.eye),
+        )
+        if point.mode == "deixis"
+        else None
+    )
+    wp = _vec(point.point_workplane)
+    return Sample(point.frame_seq, cam, truth_camera, wp, truth_workplane, rays)
 
 
 def first_n(samples: Iterable[Sample], n: int) -> list[Sample]:
@@ -438,6 +466,10 @@ def markdown(summary: Mapping[str, Any], modes: Sequence[str]) -> str:
             )
         header = ["hand", "n", "mean", "median", "p95", "reference mean", "ratio to reference"]
         lines += [md_table(header, rows), ""]
+    if summary.get("rays"):
+        from lab.evaluate.rays import rays_markdown
+
+        lines += rays_markdown(summary["rays"])
     if not summary.get("complete", True):
         lines += [
             "Some targets have fewer samples than asked for (n/N above): the gesture ended, "

@@ -41,6 +41,7 @@ from lab.evaluate.cell import MODES, EvalCell, point_keys, pump_points
 from lab.evaluate.correction_analysis import corrected_loo, fit_correction
 from lab.evaluate.errors import EvaluationError, ProtocolError
 from lab.evaluate.holds import hold_seconds, pipeline_rate_hz
+from lab.evaluate.rays import rays_summary
 from lab.evaluate.report import dumps, out_dir, write_json, write_markdown
 from lab.evaluate.toml_literal import override
 from schemas import keys
@@ -330,6 +331,7 @@ def summary_of(opts: Options, outcome: Outcome, wall_s: float) -> dict[str, Any]
         "deixis": body["deixis"],
         **{k: v for k, v in body.items() if k.startswith("ratio_")},
         "deixis_corrected": corrected_loo(outcome.gestures, outcome.samples, ref_means),
+        "rays": rays_summary(outcome.gestures, outcome.samples),
         "protocol": "accuracy",
         "source": opts.source,
         "seed": s.sim.seed if s.camera.source == "synthetic" else None,

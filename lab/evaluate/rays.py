@@ -1,0 +1,205 @@
+"""Rays a pose layout makes possible, measured on the accuracy protocol's own deixis frames.
+
+Deixis casts shoulder->wrist; a BlazePose layout also gives the index knuckle and the eye, so
+the same frames can say how rays through those would have done before one becomes a default
+(issue 13). Each ray is intersected, per frame and unsmoothed, with the table plane fitted to
+the targets' truth points (they all lie on the table), and scored against the frame's truth.
+`shoulder_wrist` is deixis's own ray recomputed: it should land within about a millimetre of
+the published `raw_point` (the fitted plane against the calibrated one), a check on the method.
+Recomputed hits are not tested against the workspace polygon, unlike the published point.
+
+Pure numpy, no I/O.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from lab.evaluate.accuracy import ROLES, Gesture, RayPoints, Sample, SampleKey, Vec
+from lab.evaluate.stats import summarize
+from services.geometry import GeometryError, Plane, fit_plane, intersect_ray_plane
+
+#: Each ray by name: (origin, through), fields of RayPoints.
+RAYS: dict[str, tuple[str, str]] = {
+    "shoulder_wrist": ("shoulder", "wrist"),
+    "shoulder_index_knuckle": ("shoulder", "index_knuckle"),
+    "eye_index_knuckle": ("eye", "index_knuckle"),
+    "eye_wrist": ("eye", "wrist"),
+}
+#: Points only some layouts have: without any of them there is nothing new to measure.
+EXTRA_POINTS = ("index_knuckle", "eye")
+
+
+def target_truths(
+    gestures: Sequence[Gesture], samples: Mapping[SampleKey, Sequence[Sample]]
+) -> list[Vec]:
+    """One truth point per target (camera frame): the mean over its samples of every mode."""
+    by_index = {g.index: g for g in gestures}
+    per_target: defaultdict[str, list[Vec]] = defaultdict(list)
+    for (_, index), got in samples.items():
+        g = by_index.get(index)
+        if g is not None:
+            per_target[g.target].extend(s.truth_camera for s in got)
+    return [np.mean(np.stack(v), axis=0) for v in per_target.values() if v]
+
+
+def table_plane(truths: Sequence[Vec]) -> Plane:
+    """Least-squares plane through the targets' truths; GeometryError under 3 or collinear."""
+    return fit_plane(np.stack(truths) if truths else np.zeros((0, 3)))
+
+
+def _stats(errors: Sequence[float]) -> dict[str, Any]:
+    st = summarize(errors)
+    return {
+        "samples": st.samples,
+        "mean_error_m": st.mean_m,
+        "median_error_m": st.median_m,
+        "p95_error_m": st.p95_m,
+    }
+
+
+def ray_hits(
+    points: Sequence[RayPoints], plane: Plane, origin: str, through: str
+) -> tuple[list[int], np.ndarray]:
+    """(indices into `points` that have both points and hit forward, their hits (k, 3))."""
+    have = [
+        i
+        for i, p in enumerate(points)
+        if getattr(p, origin) is not None and getattr(p, through) is not None
+    ]
+    if not have:
+        return [], np.zeros((0, 3))
+    hits = intersect_ray_plane(
+        np.stack([getattr(points[i], origin) for i in have]),
+        np.stack([getattr(points[i], through) for i in have]),
+        plane,
+    )
+    keep = [i for i, ok in zip(have, hits.valid, strict=True) if ok]
+    return keep, hits.points[hits.valid]
+
+
+def role_rays(samples: Sequence[Sample], plane: Plane) -> dict[str, Any]:
+    """`{samples, raw, <ray>: {with_points, samples, mean/median/p95_error_m}}` for one hand.
+
+    `with_points`: samples that had the ray's two points; `samples`: those whose ray hit the
+    plane forward of its origin (the ones scored). `shoulder_wrist` adds `max_from_raw_m`.
+    """
+    kept = [s for s in samples if s.rays is not None]
+    points = [s.rays for s in kept if s.rays is not None]
+    raw = [
+        float(np.linalg.norm(p.raw_point - s.truth_camera))
+        for s, p in zip(kept, points, strict=True)
+        if p.raw_point is not None
+    ]
+    out: dict[str, Any] = {"samples": len(kept), "raw": _stats(raw)}
+    for name, (origin, through) in RAYS.items():
+        idx, hits = ray_hits(points, plane, origin, through)
+        errors = [
+            float(np.linalg.norm(h - kept[i].truth_camera)) for i, h in zip(idx, hits, strict=True)
+        ]
+        with_points = sum(
+            1 for p in points if getattr(p, origin) is not None and getattr(p, through) is not None
+        )
+        entry: dict[str, Any] = {"with_points": with_points, **_stats(errors)}
+        if name == "shoulder_wrist":
+            gaps = [
+                float(np.linalg.norm(h - rp))
+                for i, h in zip(idx, hits, strict=True)
+                if (rp := points[i].raw_point) is not None
+            ]
+            entry["max_from_raw_m"] = max(gaps) if gaps else None
+        out[name] = entry
+    return out
+
+
+def rays_summary(
+    gestures: Sequence[Gesture],
+    samples: Mapping[SampleKey, Sequence[Sample]],
+    mode: str = "deixis",
+) -> dict[str, Any] | None:
+    """The summary's `rays`: the fitted plane, then per hand role each ray's errors.
+
+    None when no sample of `mode` has an index knuckle or an eye (nothing beyond deixis's own
+    ray to measure); `{"plane": None, "note": ...}` when the targets do not span a plane.
+    """
+    by_role: dict[str, list[Sample]] = {}
+    for role in ROLES:
+        mine = [g.index for g in gestures if g.role == role]
+        if mine:
+            by_role[role] = [s for i in mine for s in samples.get((mode, i), ())]
+    extra = any(
+        s.rays is not None and any(getattr(s.rays, f) is not None for f in EXTRA_POINTS)
+        for got in by_role.values()
+        for s in got
+    )
+    if not extra:
+        return None
+    truths = target_truths(gestures, samples)
+    try:
+        plane = table_plane(truths)
+    except GeometryError as exc:
+        return {"plane": None, "note": f"no table plane from {len(truths)} targets: {exc}"}
+    out: dict[str, Any] = {
+        "plane": {
+            "normal": [float(x) for x in plane.normal],
+            "d": plane.d,
+            "residual_m": plane.residual_m,
+            "targets": len(truths),
+        }
+    }
+    for name, got in by_role.items():
+        out[name] = role_rays(got, plane)
+    return out
+
+
+def _cm(value: float | None) -> str:
+    return "-" if value is None else f"{value * 100:.2f}"
+
+
+def rays_markdown(rays: Mapping[str, Any]) -> list[str]:
+    """results.md's section: per hand, each ray's n, mean, median and p95 (cm)."""
+    from lab.evaluate.report import md_table
+
+    lines = [
+        "## Rays through other landmarks (deixis frames, unsmoothed)",
+        "",
+        "Each ray intersected per frame with the table plane fitted to the targets' truths; "
+        "`raw` is deixis's published unsmoothed point. n: samples scored / samples with the "
+        "ray's points.",
+        "",
+    ]
+    if rays.get("plane") is None:
+        return [*lines, str(rays.get("note", "no table plane")), ""]
+    rows: list[list[object]] = []
+    for role in ROLES:
+        st = rays.get(role)
+        if st is None:
+            continue
+        raw = st["raw"]
+        rows.append(
+            [
+                role,
+                "raw",
+                f"{raw['samples']}/{st['samples']}",
+                _cm(raw["mean_error_m"]),
+                _cm(raw["median_error_m"]),
+                _cm(raw["p95_error_m"]),
+            ]
+        )
+        for name in RAYS:
+            r = st[name]
+            rows.append(
+                [
+                    role,
+                    name,
+                    f"{r['samples']}/{r['with_points']}",
+                    _cm(r["mean_error_m"]),
+                    _cm(r["median_error_m"]),
+                    _cm(r["p95_error_m"]),
+                ]
+            )
+    return [*lines, md_table(["hand", "ray", "n", "mean", "median", "p95"], rows), ""]
