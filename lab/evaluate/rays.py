@@ -6,6 +6,9 @@ the same frames can say how rays through those would have done before one become
 the targets' truth points (they all lie on the table), and scored against the frame's truth.
 `shoulder_wrist` is deixis's own ray recomputed: it should land within about a millimetre of
 the published `raw_point` (the fitted plane against the calibrated one), a check on the method.
+Every ray is scored on the same frames: those whose own shoulder->wrist hit deixis accepted (the
+sample has a `raw_point`). A smoothed point stays valid through a few missed frames, and their
+keypoints, which deixis refused, would otherwise count against one ray and not another.
 Recomputed hits are not tested against the workspace polygon, unlike the published point.
 
 Pure numpy, no I/O.
@@ -88,7 +91,7 @@ def role_rays(samples: Sequence[Sample], plane: Plane) -> dict[str, Any]:
     `with_points`: samples that had the ray's two points; `samples`: those whose ray hit the
     plane forward of its origin (the ones scored). `shoulder_wrist` adds `max_from_raw_m`.
     """
-    kept = [s for s in samples if s.rays is not None]
+    kept = [s for s in samples if s.rays is not None and s.rays.raw_point is not None]
     points = [s.rays for s in kept if s.rays is not None]
     raw = [
         float(np.linalg.norm(p.raw_point - s.truth_camera))

@@ -131,12 +131,14 @@ def test_samples_without_the_points_are_not_counted() -> None:
     rays = rays_summary(gestures, samples)
     assert rays is not None
     st = rays["dominant"]
-    assert st["samples"] == 4  # the one without geometry is left out
+    # Left out: the one without geometry, and the one whose own hit deixis refused (no raw
+    # point: its smoothed point was held through the miss), so every ray is scored on one set.
+    assert st["samples"] == 3
     assert st["raw"]["samples"] == 3
-    assert (st["shoulder_wrist"]["samples"], st["shoulder_wrist"]["with_points"]) == (4, 4)
+    assert (st["shoulder_wrist"]["samples"], st["shoulder_wrist"]["with_points"]) == (3, 3)
     assert st["shoulder_index_knuckle"]["with_points"] == 2
     assert st["eye_index_knuckle"]["with_points"] == 2
-    assert st["eye_wrist"]["with_points"] == 3
+    assert st["eye_wrist"]["with_points"] == 2
     assert st["eye_index_knuckle"]["mean_error_m"] == pytest.approx(EXPECTED["eye_index_knuckle"])
     assert rays["non_dominant"]["eye_wrist"]["with_points"] == 4
 
