@@ -166,4 +166,4 @@ def test_the_example_cell_file_is_valid() -> None:
     from settings import load_settings
 
     settings = load_settings(ROOT / "deploy" / "cells" / "realsense.toml", environ={})
-    assert settings.camera.source == "realsense" and settings.pose.backend == "movenet"
+    assert settings.camera.source == "realsense" and settings.pose.backend == "blazepose"
