@@ -48,6 +48,20 @@ def register(p: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="write the per-hand table correction fitted on this run (pointer.correction_file)",
     )
+    e.add_argument(
+        "--scenarios",
+        type=int,
+        default=None,
+        metavar="N",
+        help="sim: run the protocol on N drawn operators and cameras (the robustness sweep)",
+    )
+    e.add_argument(
+        "--scenario-seed",
+        type=int,
+        default=None,
+        metavar="S",
+        help="which scenarios --scenarios draws (default the reporting seed; tune on others)",
+    )
     e = ev.add_parser("pick", help="four bolts in a square of side l; success rate per l")
     add_settings_args(e)
     e.add_argument("--sides", default="40,30,20,10,8,6,4,2", help="square sides l in cm")

@@ -9,8 +9,15 @@ from settings import Settings
 
 def run_evaluate(settings: Settings, args: argparse.Namespace) -> int:
     if args.evaluate == "accuracy":
-        from lab.evaluate.accuracy_cmd import run_accuracy
+        if args.scenarios is not None:
+            from lab.evaluate.sweep_cmd import run_sweep
 
+            return run_sweep(settings, args)
+        from lab.evaluate.accuracy_cmd import _say, run_accuracy
+
+        if args.scenario_seed is not None:
+            _say("--scenario-seed: it chooses the drawn scenarios; give --scenarios N too")
+            return 2
         return run_accuracy(settings, args)
     if args.evaluate == "pick":
         from lab.evaluate.pick_cmd import run_pick

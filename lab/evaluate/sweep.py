@@ -1,0 +1,220 @@
+"""The robustness sweep's statistics and report, pure: per-scenario results in, the sweep out.
+
+Each scenario's figure per mode and hand is its mean error (camera frame) over all its gestured
+points, as a single run reports it. Over the scenarios: median, 90th percentile (numpy's linear
+interpolation, as `stats`) and the worst, of the scenarios that have that figure. deixis beats
+the reference on a hand when its mean is lower; a scenario where either mode has no samples for
+that hand (or that failed) counts as not beaten and is listed, so `beats_share` is over all N
+scenarios, never over the convenient ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from lab.evaluate.accuracy import ROLES
+from lab.evaluate.report import md_table, pct_text
+from lab.evaluate.scenarios import Scenario
+
+MODES: tuple[str, ...] = ("reference", "deixis")
+
+
+def scenario_entry(
+    scenario: Scenario, summary: Mapping[str, Any] | None, error: str | None = None
+) -> dict[str, Any]:
+    """One scenario's JSON: its parameters and, when it ran, the single run's per-hand results."""
+    entry: dict[str, Any] = {
+        "index": scenario.index,
+        "parameters": scenario.parameters(),
+        "reference": {},
+        "deixis": {},
+        "hands": {},
+        "complete": False,
+        "short": [],
+        "services_clean": None,
+        "wall_time_s": None,
+        "failed": error,
+    }
+    if summary is not None:
+        entry.update(
+            reference=dict(summary["reference"]),
+            deixis=dict(summary["deixis"]),
+            hands=dict(summary["hands"]),
+            complete=bool(summary["complete"]),
+            short=list(summary["short"]),
+            services_clean=bool(summary["services_clean"]),
+            wall_time_s=summary["wall_time_s"],
+        )
+    return entry
+
+
+def mean_error(entry: Mapping[str, Any], mode: str, role: str) -> float | None:
+    """A scenario's mean error for a mode and hand; None without samples."""
+    st = entry.get(mode, {}).get(role)
+    if not st or not st.get("samples"):
+        return None
+    value = st.get("mean_error_m")
+    return None if value is None else float(value)
+
+
+def _distribution(values: Sequence[tuple[int, float]]) -> dict[str, Any]:
+    if not values:
+        return {
+            "scenarios": 0,
+            "median_mean_error_m": None,
+            "p90_mean_error_m": None,
+            "worst_mean_error_m": None,
+            "worst_index": None,
+        }
+    e = np.array([v for _, v in values])
+    worst = max(values, key=lambda iv: iv[1])
+    return {
+        "scenarios": len(values),
+        "median_mean_error_m": float(np.median(e)),
+        "p90_mean_error_m": float(np.percentile(e, 90)),
+        "worst_mean_error_m": worst[1],
+        "worst_index": worst[0],
+    }
+
+
+def sweep_stats(entries: Sequence[Mapping[str, Any]], roles: Sequence[str]) -> dict[str, Any]:
+    """`sweep` of the JSON: beats_share per hand, and per mode and hand the distribution of the
+    scenarios' mean errors (median, p90, worst), also flattened as `{mode}_median_mean_error_m`
+    and `{mode}_p90_mean_error_m` per hand and `worst` per mode and hand."""
+    roles = [r for r in ROLES if r in roles]
+    n = len(entries)
+    dist: dict[str, dict[str, Any]] = {}
+    for mode in MODES:
+        dist[mode] = {}
+        for role in roles:
+            got = [(int(e["index"]), mean_error(e, mode, role)) for e in entries]
+            dist[mode][role] = _distribution([(i, v) for i, v in got if v is not None])
+    beats: dict[str, float | None] = {}
+    not_beaten: dict[str, list[int]] = {}
+    unscored: dict[str, list[int]] = {}
+    for role in roles:
+        won = 0
+        not_beaten[role], unscored[role] = [], []
+        for e in entries:
+            own, ref = mean_error(e, "deixis", role), mean_error(e, "reference", role)
+            if own is None or ref is None:
+                unscored[role].append(int(e["index"]))
+                not_beaten[role].append(int(e["index"]))
+            elif own < ref:
+                won += 1
+            else:
+                not_beaten[role].append(int(e["index"]))
+        beats[role] = won / n if n else None
+    out: dict[str, Any] = {
+        "scenarios": n,
+        "failed": [int(e["index"]) for e in entries if e.get("failed")],
+        "beats_share": beats,
+        "not_beaten": not_beaten,
+        "unscored": unscored,
+    }
+    for mode in MODES:
+        for stat in ("median", "p90"):
+            key = f"{stat}_mean_error_m"
+            out[f"{mode}_{key}"] = {r: dist[mode][r][key] for r in roles}
+    out["worst"] = {
+        mode: {
+            r: {
+                "index": dist[mode][r]["worst_index"],
+                "mean_error_m": dist[mode][r]["worst_mean_error_m"],
+            }
+            for r in roles
+        }
+        for mode in MODES
+    }
+    out["distribution"] = dist
+    return out
+
+
+# --- the report ---------------------------------------------------------------------------------
+
+
+def _cm(value: float | None) -> str:
+    return "-" if value is None else f"{value * 100:.2f}"
+
+
+def human(result: Mapping[str, Any]) -> str:
+    """The sweep in a few lines, per hand."""
+    sw = result["sweep"]
+    lines = [
+        f"{sw['scenarios']} scenarios (seed {result['scenario_seed']}), {len(sw['failed'])} failed"
+    ]
+    for role, share in sw["beats_share"].items():
+        parts = []
+        for mode in MODES:
+            d = sw["distribution"][mode][role]
+            parts.append(
+                f"{mode} median {_cm(d['median_mean_error_m'])} / p90 "
+                f"{_cm(d['p90_mean_error_m'])} / worst {_cm(d['worst_mean_error_m'])} cm"
+            )
+        parts.append(f"deixis beats the reference in {pct_text(share)}")
+        lines.append(f"{role}: " + ", ".join(parts))
+    return "\n".join(lines)
+
+
+def markdown(result: Mapping[str, Any]) -> str:
+    """sweep.md: the distribution per hand, then each scenario's parameters and figures (cm)."""
+    sw = result["sweep"]
+    roles = list(sw["beats_share"])
+    lines = [
+        "# Pointing accuracy over drawn scenarios",
+        "",
+        f"{sw['scenarios']} scenarios drawn with scenario seed {result['scenario_seed']} "
+        f"(`lab/evaluate/scenarios.py` documents the ranges); {result['samples_per_target']} "
+        "gestured points per target and hand in each. A scenario's figure is its mean error "
+        "(camera frame, cm); over the scenarios: median, 90th percentile and worst. A scenario "
+        "where a mode has no samples for a hand counts as not beaten.",
+        "",
+        "## Over the scenarios",
+        "",
+    ]
+    rows: list[list[object]] = []
+    for role in roles:
+        row: list[object] = [role]
+        for mode in MODES:
+            d = sw["distribution"][mode][role]
+            row += [
+                d["scenarios"],
+                _cm(d["median_mean_error_m"]),
+                _cm(d["p90_mean_error_m"]),
+                _cm(d["worst_mean_error_m"]),
+            ]
+        row += [pct_text(sw["beats_share"][role]), ", ".join(map(str, sw["unscored"][role])) or "-"]
+        rows.append(row)
+    header = ["hand"]
+    for mode in MODES:
+        header += [f"{mode} n", f"{mode} median", f"{mode} p90", f"{mode} worst"]
+    header += ["deixis beats reference", "unscored scenarios"]
+    lines += [md_table(header, rows), "", "## Per scenario", ""]
+    srows: list[list[object]] = []
+    for e in result["scenarios"]:
+        p = e["parameters"]
+        row = [
+            e["index"],
+            p["handedness"],
+            p["dominant_eye"],
+            f"{p['height_m']:.2f}",
+            f"{p['elbow_bend_deg']:.0f}",
+            f"{p['lean_deg']:.0f}",
+            f"{p['facing_deg']:+.0f}",
+            "({:.2f}, {:.2f})".format(*p["standing_position"]),
+            "({:.2f}, {:.2f}, {:.2f})".format(*p["camera_position"]),
+        ]
+        for role in roles:
+            row += [_cm(mean_error(e, m, role)) for m in MODES]
+        row.append(e["failed"] or ("" if e["complete"] else "short"))
+        srows.append(row)
+    sheader = ["#", "hand", "eye", "height m", "elbow deg", "lean deg", "facing deg"]
+    sheader += ["stance", "camera"]
+    for role in roles:
+        sheader += [f"{role} {m}" for m in MODES]
+    sheader.append("note")
+    lines.append(md_table(sheader, srows))
+    return "\n".join(lines)
