@@ -70,7 +70,7 @@ def test_bench_all_reports_every_figure(net: Net) -> None:
     assert floor["rtt_ms"]["median"] > 0 and _is_stats(floor["one_way_ms"])
 
     model = report["pose_model_inference_ms"]
-    assert model["backend"] == "movenet" and model["n"] == 3
+    assert model["backend"] == "blazepose" and model["n"] == 3  # the shipped model
 
 
 def test_bench_bad_options_exit_2(net: Net) -> None:
