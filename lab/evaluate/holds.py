@@ -1,9 +1,9 @@
 """How long a scripted gesture holds: long enough for N pointed points at the pipeline's rate.
 
 The simulated pose backend keeps the camera's rate. A pose model on a CPU cell PC does not: BlazePose
-on these 2 cores, with the simulated camera rendering beside it, keeps 16 of 30 fps. Holds sized
-for the camera's rate would then end short of N points, a shortfall of the script and not of the
-pipeline. `--hold S` on every protocol overrides the rule.
+on these 2 cores, with the simulated camera rendering beside it, keeps 15-25 of 30 fps, with
+load. Holds sized for the camera's rate would then end short of N points, a shortfall of the
+script and not of the pipeline. `--hold S` on every protocol overrides the rule.
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ from settings import Settings
 HOLD_SPARE = 1.4
 #: Settling at the start of the hold.
 HOLD_EXTRA_S = 0.5
-#: The share of the camera's rate a pose model is expected to keep on a CPU (measured above).
+#: The share of the camera's rate a pose model is expected to keep on a CPU: the loaded end of the
+#: range above, so the holds suffice when the machine is busy too.
 MODEL_RATE_SHARE = 0.5
 
 
