@@ -319,6 +319,10 @@ def action_client(
         KeyUse("subscribe", f"{a}/status", GoalStatusArray, when=when),
         KeyUse("watch_tokens", f"{a}/alive/{{instance}}", when=when, note="the server's token"),
         KeyUse("query_tokens", f"{a}/alive/*", when=when, note="is a server there?"),
+        # A goal's result poll that goes unanswered asks after that goal's own server.
+        KeyUse(
+            "query_tokens", f"{a}/alive/{{instance}}", when=when, note="is the goal's server there?"
+        ),
     )
 
 

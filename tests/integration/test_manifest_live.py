@@ -37,6 +37,18 @@ UNPROVOKED = {
         "query_tokens",
         "deixis/{cell}/snap/{strategy}/_action/alive/*",
     ): "asked only when a strategy stops answering get_result while its token is gone",
+    # The same question about the goal's own server, when its token is known: it comes only when a
+    # result poll goes unanswered, which a loaded machine sometimes provokes and a quiet one never.
+    (
+        "orchestrator",
+        "query_tokens",
+        "deixis/{cell}/snap/{strategy}/_action/alive/{instance}",
+    ): "asked only when a strategy's get_result poll goes unanswered",
+    (
+        "task",
+        "query_tokens",
+        "deixis/{cell}/orchestrator/_action/alive/{instance}",
+    ): "asked only when the orchestrator's get_result poll goes unanswered",
 }
 #: Each process: its manifest, and its command after `deixis` (DEBUG logging is added). The
 #: operator points but never speaks and the plain snap hosts only the speech strategies, so the
