@@ -136,10 +136,15 @@ class Candidate(Model):
     group: str | None = None
     position: Point3
     distance_m: Finite | None = None
+    probability: Finite | None = Field(
+        default=None, ge=0.0, le=1.0, description="posterior of this target (snap.decision)"
+    )
 
 
 class SelectionResult(Message):
     schema_name = "SelectionResult"
+    #: 2: candidates carry `probability`; `decision` and `samples` say how it was decided.
+    schema_version = 2
 
     strategy: str
     kind: Literal["object", "group", "area", "location", "hand"]
@@ -159,6 +164,12 @@ class SelectionResult(Message):
     evidence_stamp: Finite | None = Field(
         default=None, description="stamp of the newest evidence the selection rests on"
     )
+    decision: Literal["window", "posterior", "deadline", "other"] = Field(
+        default="other",
+        description="how a gesture selection was made: the fixed window rule, the posterior "
+        "passing its threshold, or the best candidate when the deadline passed",
+    )
+    samples: int | None = Field(default=None, ge=0, description="pointed points it rests on")
     stamp: Finite
 
 

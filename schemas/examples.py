@@ -27,7 +27,7 @@ from schemas.action import (
 from schemas.base import Message, Point3
 from schemas.camera import CameraInfo, DistortionModel, Frame, Image
 from schemas.interaction import Detection, Detections, RobotCommand, Say, Transcript
-from schemas.pointer import PointedPoint
+from schemas.pointer import PointedPoint, TableCovariance
 from schemas.pose import BBox, Keypoint2D, People2D, Person2D
 from schemas.sim import SimTruth
 from schemas.status import ServiceStatus
@@ -92,9 +92,12 @@ def example_messages() -> list[Message]:
                 group="big_bolt",
                 position=_p("workplane", 0.4, 0.3, 0.0),
                 distance_m=0.014,
+                probability=0.97,
             )
         ],
         evidence_stamp=STAMP - 0.03,
+        decision="posterior",
+        samples=6,
         stamp=STAMP,
     )
     command = RobotCommand(
@@ -128,9 +131,13 @@ def example_messages() -> list[Message]:
             point_workplane=_p("workplane", 0.4, 0.3, 0.0),
             raw_point=_p(CAM, 0.11, 0.19, 1.31),
             shoulder=_p(CAM, 0.2, -0.3, 1.9),
+            elbow=_p(CAM, 0.18, -0.2, 1.75),
             wrist=_p(CAM, 0.15, -0.1, 1.6),
             index_knuckle=_p(CAM, 0.14, -0.05, 1.55),
             eye=_p(CAM, 0.18, -0.5, 1.95),
+            ray="shoulder_wrist",
+            covariance=TableCovariance(xx=0.0009, xy=0.0002, yy=0.0016),
+            bias_sigma_m=0.025,
             track_id=1,
             frame_seq=7,
             frame_stamp=STAMP,

@@ -2,9 +2,31 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field, model_validator
 
-from schemas.base import Finite, Hand, Message, Point3
+from schemas.base import WORKPLANE_FRAME, Finite, Hand, Message, Model, Point3
+
+#: The ray a deixis-mode point was cast along (`pointer.ray`); the reference always uses
+#: shoulder_wrist.
+RayModel = Literal["shoulder_wrist", "elbow_wrist", "eye_index", "shoulder_index", "blend"]
+
+
+class TableCovariance(Model):
+    """A 2x2 covariance of a point on the table, in square metres, in the workplane frame
+    (x, y on the table): `[[xx, xy], [xy, yy]]`. Positive semi-definite by construction."""
+
+    frame: Literal["workplane"] = WORKPLANE_FRAME
+    xx: Finite = Field(ge=0.0)
+    xy: Finite
+    yy: Finite = Field(ge=0.0)
+
+    @model_validator(mode="after")
+    def _psd(self) -> TableCovariance:
+        if self.xy * self.xy > self.xx * self.yy * (1.0 + 1e-9) + 1e-18:
+            raise ValueError("covariance is not positive semi-definite (xy^2 > xx*yy)")
+        return self
 
 
 class PointedPoint(Message):
@@ -12,7 +34,8 @@ class PointedPoint(Message):
 
     schema_name = "PointedPoint"
     #: 2: the optional `index_knuckle` and `eye` points of a layout that has them.
-    schema_version = 2
+    #: 3: `elbow`, `ray`, and the point's uncertainty (`covariance`, `bias_sigma_m`).
+    schema_version = 3
 
     camera_id: str = Field(min_length=1)
     hand: Hand
@@ -22,6 +45,7 @@ class PointedPoint(Message):
     point_workplane: Point3 | None = Field(default=None, description="same point, workplane frame")
     raw_point: Point3 | None = Field(default=None, description="unsmoothed hit of this frame")
     shoulder: Point3 | None = None
+    elbow: Point3 | None = None
     wrist: Point3 | None = None
     index_knuckle: Point3 | None = Field(
         default=None,
@@ -30,6 +54,21 @@ class PointedPoint(Message):
     )
     eye: Point3 | None = Field(
         default=None, description="eye on this hand's side, when the pose layout has it"
+    )
+    ray: RayModel = Field(
+        default="shoulder_wrist", description="the ray `point` was cast along (pointer.ray)"
+    )
+    covariance: TableCovariance | None = Field(
+        default=None,
+        description="uncertainty of `point_workplane` (m^2, workplane frame): the spread of the "
+        "smoothing window, keypoint and depth noise propagated through the ray, and the "
+        "pointing model's error prior; None when there is no point or no estimate",
+    )
+    bias_sigma_m: Finite | None = Field(
+        default=None,
+        ge=0.0,
+        description="the pointing model's systematic error prior (isotropic sigma, m) included "
+        "in `covariance`: it does not average away over frames, the rest does",
     )
     track_id: int | None = None
     frame_seq: int = Field(ge=0)

@@ -158,7 +158,7 @@ def test_a_plain_zenoh_session_and_echo_join_a_running_up(net: Net) -> None:
         lines = [json.loads(line) for line in echo.stdout.splitlines()]
         assert len(lines) == 5
         assert all(line["message"]["hand"] == "right" for line in lines)
-        assert lines[0]["encoding"] == "application/msgpack;deixis.PointedPoint/2"
+        assert lines[0]["encoding"] == "application/msgpack;deixis.PointedPoint/3"
         session = _client(net)
         try:
             got: list[bytes] = []
