@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from schemas.base import WORKPLANE_FRAME, Finite, Hand, Message, Model, Point3
+from schemas.base import Finite, Hand, Message, Model, Point3
 
 #: The ray a deixis-mode point was cast along (`pointer.ray`); the reference always uses
 #: shoulder_wrist.
@@ -17,7 +17,7 @@ class TableCovariance(Model):
     """A 2x2 covariance of a point on the table, in square metres, in the workplane frame
     (x, y on the table): `[[xx, xy], [xy, yy]]`. Positive semi-definite by construction."""
 
-    frame: Literal["workplane"] = WORKPLANE_FRAME
+    frame: Literal["workplane"] = "workplane"
     xx: Finite = Field(ge=0.0)
     xy: Finite
     yy: Finite = Field(ge=0.0)
