@@ -34,14 +34,16 @@ class JointDepth(Section):
 
     Anthropometry, not tuning: the glenohumeral centre sits about 4 cm under the front of the
     shoulder (deltoid and humeral head); the wrist is about 5.5 x 4 cm across, so its centre is
-    about 2.5 cm deep. 0 turns the push back off for that joint.
+    about 2.5 cm deep; the elbow is about 7 cm across, so its centre is about 3.5 cm deep.
+    0 turns the push back off for that joint.
     """
 
     shoulder: float = Field(default=0.04, ge=0, le=0.15)
+    elbow: float = Field(default=0.035, ge=0, le=0.12)
     wrist: float = Field(default=0.025, ge=0, le=0.1)
 
     def as_map(self) -> dict[str, float]:
-        return {"shoulder": self.shoulder, "wrist": self.wrist}
+        return {"shoulder": self.shoulder, "elbow": self.elbow, "wrist": self.wrist}
 
 
 class PointerSettings(Section):

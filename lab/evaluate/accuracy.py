@@ -137,6 +137,7 @@ class RayPoints:
     wrist: Vec | None = None
     index_knuckle: Vec | None = None
     eye: Vec | None = None
+    elbow: Vec | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -179,6 +180,7 @@ def sample_of(point: PointedPoint, truth_camera: Vec, truth_workplane: Vec | Non
             _vec(point.wrist),
             _vec(point.index_knuckle),
             _vec(point.eye),
+            _vec(point.elbow),
         )
         if point.mode == "deixis"
         else None

@@ -1,8 +1,9 @@
 """Rays a pose layout makes possible, measured on the accuracy protocol's own deixis frames.
 
-Deixis casts shoulder->wrist; a BlazePose layout also gives the index knuckle and the eye, so
-the same frames can say how rays through those would have done before one becomes a default
-(issue 13). Each ray is intersected, per frame and unsmoothed, with the table plane fitted to
+Deixis casts `pointer.ray` (shoulder->wrist unless set); every layout gives the elbow and a
+BlazePose layout also the index knuckle and the eye, so the same frames can say how each ray
+model of `services.pointer.rays` (and two more through the eye) would have done: the sweep picks
+the default with them (issue 13). Each ray is intersected, per frame and unsmoothed, with the table plane fitted to
 the targets' truth points (they all lie on the table), and scored against the frame's truth.
 `shoulder_wrist` is deixis's own ray recomputed: it should land within about a millimetre of
 the published `raw_point` (the fitted plane against the calibrated one), a check on the method.
@@ -25,16 +26,36 @@ import numpy as np
 from lab.evaluate.accuracy import ROLES, Gesture, RayPoints, Sample, SampleKey, Vec
 from lab.evaluate.stats import summarize
 from services.geometry import GeometryError, Plane, fit_plane, intersect_ray_plane
+from services.pointer.rays import Ray, make_ray
 
-#: Each ray by name: (origin, through), fields of RayPoints.
-RAYS: dict[str, tuple[str, str]] = {
-    "shoulder_wrist": ("shoulder", "wrist"),
-    "shoulder_index_knuckle": ("shoulder", "index_knuckle"),
-    "eye_index_knuckle": ("eye", "index_knuckle"),
+#: Each ray by name: the `pointer.ray` model it is, or (origin, through) fields of RayPoints.
+RAYS: dict[str, str | tuple[str, str]] = {
+    "shoulder_wrist": "shoulder_wrist",
+    "elbow_wrist": "elbow_wrist",
+    "blend": "blend",
+    "shoulder_index_knuckle": "shoulder_index",
+    "eye_index_knuckle": "eye_index",
     "eye_wrist": ("eye", "wrist"),
 }
-#: Points only some layouts have: without any of them there is nothing new to measure.
-EXTRA_POINTS = ("index_knuckle", "eye")
+#: Points beyond shoulder and wrist: without any of them there is nothing new to measure.
+EXTRA_POINTS = ("elbow", "index_knuckle", "eye")
+
+
+def ray_of(name: str, p: RayPoints) -> Ray | None:
+    """Ray `name` (a key of RAYS) through one sample's points, None when it lacks them."""
+    spec = RAYS[name]
+    if isinstance(spec, tuple):
+        o, t = getattr(p, spec[0]), getattr(p, spec[1])
+        return None if o is None or t is None else Ray(o, t)
+    joints = {
+        "shoulder": p.shoulder,
+        "elbow": p.elbow,
+        "wrist": p.wrist,
+        "index": p.index_knuckle,
+        "eye": p.eye,
+    }
+    ray = make_ray(spec, joints)
+    return ray if isinstance(ray, Ray) else None
 
 
 def target_truths(
@@ -65,20 +86,15 @@ def _stats(errors: Sequence[float]) -> dict[str, Any]:
     }
 
 
-def ray_hits(
-    points: Sequence[RayPoints], plane: Plane, origin: str, through: str
-) -> tuple[list[int], np.ndarray]:
-    """(indices into `points` that have both points and hit forward, their hits (k, 3))."""
-    have = [
-        i
-        for i, p in enumerate(points)
-        if getattr(p, origin) is not None and getattr(p, through) is not None
-    ]
+def ray_hits(points: Sequence[RayPoints], plane: Plane, name: str) -> tuple[list[int], np.ndarray]:
+    """(indices into `points` that have the ray's points and hit forward, their hits (k, 3))."""
+    rays = [ray_of(name, p) for p in points]
+    have = [i for i, r in enumerate(rays) if r is not None]
     if not have:
         return [], np.zeros((0, 3))
     hits = intersect_ray_plane(
-        np.stack([getattr(points[i], origin) for i in have]),
-        np.stack([getattr(points[i], through) for i in have]),
+        np.stack([r.origin for r in rays if r is not None]),
+        np.stack([r.through for r in rays if r is not None]),
         plane,
     )
     keep = [i for i, ok in zip(have, hits.valid, strict=True) if ok]
@@ -99,14 +115,12 @@ def role_rays(samples: Sequence[Sample], plane: Plane) -> dict[str, Any]:
         if p.raw_point is not None
     ]
     out: dict[str, Any] = {"samples": len(kept), "raw": _stats(raw)}
-    for name, (origin, through) in RAYS.items():
-        idx, hits = ray_hits(points, plane, origin, through)
+    for name in RAYS:
+        idx, hits = ray_hits(points, plane, name)
         errors = [
             float(np.linalg.norm(h - kept[i].truth_camera)) for i, h in zip(idx, hits, strict=True)
         ]
-        with_points = sum(
-            1 for p in points if getattr(p, origin) is not None and getattr(p, through) is not None
-        )
+        with_points = sum(1 for p in points if ray_of(name, p) is not None)
         entry: dict[str, Any] = {"with_points": with_points, **_stats(errors)}
         if name == "shoulder_wrist":
             gaps = [
@@ -126,8 +140,8 @@ def rays_summary(
 ) -> dict[str, Any] | None:
     """The summary's `rays`: the fitted plane, then per hand role each ray's errors.
 
-    None when no sample of `mode` has an index knuckle or an eye (nothing beyond deixis's own
-    ray to measure); `{"plane": None, "note": ...}` when the targets do not span a plane.
+    None when no sample of `mode` has an elbow, an index knuckle or an eye (nothing beyond
+    deixis's own ray to measure); `{"plane": None, "note": ...}` when the targets do not span a plane.
     """
     by_role: dict[str, list[Sample]] = {}
     for role in ROLES:

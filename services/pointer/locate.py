@@ -23,24 +23,25 @@ from services.workspace.model import WorkspaceModel
 FloatArray = NDArray[np.float64]
 
 
-#: Points carried as data beside the shoulder->wrist ray when the layout has them (BlazePose):
-#: the index landmark (BlazePose's is the finger's first knuckle, not its tip: on the simulated
+#: Points carried as data beside the shoulder->wrist ray when the layout has them: the elbow
+#: (every layout), for rays that aim with the forearm; the index landmark (BlazePose's is the finger's first knuckle, not its tip: on the simulated
 #: operator's pointing hand it sits a median 33 px from the rendered fingertip, against 3 px for
 #: the wrist) and the eye on the hand's side, for rays that aim with them.
-EXTRA_JOINTS = ("index", "eye")
+EXTRA_JOINTS = ("elbow", "index", "eye")
 
 
 @dataclass(frozen=True, slots=True)
 class HandHit:
     """`point` is set only when `reason == "ok"`; shoulder/wrist whenever they deprojected, and
-    index_knuckle/eye (`{hand}_index`, `{hand}_eye`) too when the person has them. The ray itself
-    is shoulder->wrist whatever else is there."""
+    elbow/index_knuckle/eye (`{hand}_elbow`, `{hand}_index`, `{hand}_eye`) too when the person
+    has them. The ray itself is shoulder->wrist whatever else is there."""
 
     hand: str
     reason: str
     point: FloatArray | None = None
     shoulder: FloatArray | None = None
     wrist: FloatArray | None = None
+    elbow: FloatArray | None = None
     index_knuckle: FloatArray | None = None
     eye: FloatArray | None = None
 
@@ -87,10 +88,11 @@ def locate_hands(
         points = behind_surface(points, behind)
     out: dict[str, HandHit] = {}
     for k, hand in enumerate(hands):
-        i_s, i_w, i_f, i_e = (len(joints) * k + j for j in range(4))
+        i_s, i_w, i_b, i_f, i_e = (len(joints) * k + j for j in range(5))
         shoulder = points[i_s] if valid[i_s] else None
         wrist = points[i_w] if valid[i_w] else None
         extra = {
+            "elbow": points[i_b] if valid[i_b] else None,
             "index_knuckle": points[i_f] if valid[i_f] else None,
             "eye": points[i_e] if valid[i_e] else None,
         }

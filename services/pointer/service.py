@@ -189,6 +189,7 @@ class Pointer:
                         shoulder=(
                             None if hit.shoulder is None else Point3.of(cam_frame, hit.shoulder)
                         ),
+                        elbow=None if hit.elbow is None else Point3.of(cam_frame, hit.elbow),
                         wrist=None if hit.wrist is None else Point3.of(cam_frame, hit.wrist),
                         index_knuckle=(
                             None

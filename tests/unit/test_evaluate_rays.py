@@ -41,12 +41,14 @@ SHOULDER = np.array([-0.2, -0.5, 0.4])  # offset from the target, table frame
 EYE_FROM_SHOULDER = np.array([0.05, 0.0, 0.0])
 OFF_SW = np.array([0.01, 0.0, 0.0])  # shoulder->wrist lands 1 cm off
 OFF_SK = np.array([0.0, 0.03, 0.0])  # shoulder->knuckle lands 3 cm off
+OFF_EW = np.array([-0.02, 0.0, 0.0])  # elbow->wrist lands 2 cm off
 # eye->knuckle lands OFF_SK - EYE_FROM_SHOULDER (5.83 cm), eye->wrist OFF_SW - it (4 cm)
 EXPECTED = {
     "shoulder_wrist": 0.01,
     "shoulder_index_knuckle": 0.03,
     "eye_index_knuckle": float(np.hypot(0.05, 0.03)),
     "eye_wrist": 0.04,
+    "elbow_wrist": 0.02,
 }
 
 
@@ -67,12 +69,16 @@ def geometry(name: str, scale: float = 1.0) -> RayPoints:
     shoulder = t + SHOULDER
     h_sw = t + scale * OFF_SW
     h_sk = t + scale * OFF_SK
+    wrist = (shoulder + h_sw) / 2
+    h_ew = t + scale * OFF_EW
     return RayPoints(
         raw_point=cam(h_sw),
         shoulder=cam(shoulder),
-        wrist=cam((shoulder + h_sw) / 2),
+        wrist=cam(wrist),
         index_knuckle=cam((shoulder + h_sk) / 2),
         eye=cam(shoulder + scale * EYE_FROM_SHOULDER),
+        # at h = 0.3 on the line from elbow->wrist's hit through the wrist (h = 0.2)
+        elbow=cam(wrist + (wrist - h_ew) / 2),
     )
 
 
@@ -117,6 +123,10 @@ def test_every_ray_lands_where_it_was_built_to() -> None:
             assert r["median_error_m"] == pytest.approx(1.5 * factor * miss), name
             assert r["p95_error_m"] == pytest.approx(2.0 * factor * miss), name
         assert st["shoulder_wrist"]["max_from_raw_m"] == pytest.approx(0.0, abs=1e-9)
+        # blend's ray leaves the wrist between the two arm lines: its hit lies between theirs
+        assert st["blend"]["samples"] == 8
+        worst = max(st["shoulder_wrist"]["mean_error_m"], st["elbow_wrist"]["mean_error_m"])
+        assert st["blend"]["mean_error_m"] <= worst + 1e-9
 
 
 def test_samples_without_the_points_are_not_counted() -> None:
