@@ -36,6 +36,7 @@ def scenario_entry(
         "short": [],
         "services_clean": None,
         "wall_time_s": None,
+        "rays": None,
         "failed": error,
     }
     if summary is not None:
@@ -47,6 +48,7 @@ def scenario_entry(
             short=list(summary["short"]),
             services_clean=bool(summary["services_clean"]),
             wall_time_s=summary["wall_time_s"],
+            rays=summary.get("rays"),
         )
     return entry
 
@@ -130,10 +132,68 @@ def sweep_stats(entries: Sequence[Mapping[str, Any]], roles: Sequence[str]) -> d
         for mode in MODES
     }
     out["distribution"] = dist
+    out["rays"] = ray_stats(entries, roles)
+    return out
+
+
+def ray_stats(entries: Sequence[Mapping[str, Any]], roles: Sequence[str]) -> dict[str, Any]:
+    """Per ray model and hand over the scenarios that measured rays: the median of the
+    scenarios' mean errors and the share of them where the ray beats the reference's mean
+    error (the sweep's test for a default ray: `lab/evaluate/rays.py` on the same frames)."""
+    from lab.evaluate.rays import RAYS
+
+    out: dict[str, Any] = {}
+    for name in RAYS:
+        out[name] = {}
+        for role in roles:
+            own: list[float] = []
+            wins = 0
+            for e in entries:
+                r = (e.get("rays") or {}).get(role, {}).get(name)
+                ref = mean_error(e, "reference", role)
+                if not r or r.get("mean_error_m") is None or ref is None:
+                    continue
+                own.append(float(r["mean_error_m"]))
+                wins += int(r["mean_error_m"] < ref)
+            out[name][role] = {
+                "scenarios": len(own),
+                "median_mean_error_m": float(np.median(own)) if own else None,
+                "beats_reference_share": wins / len(own) if own else None,
+            }
     return out
 
 
 # --- the report ---------------------------------------------------------------------------------
+
+
+def ray_markdown(rays: Mapping[str, Any], roles: Sequence[str]) -> list[str]:
+    """sweep.md's ray models section: per ray and hand, the median over scenarios (cm)."""
+    if not any(v.get(r, {}).get("scenarios") for v in rays.values() for r in roles):
+        return []
+    rows: list[list[object]] = []
+    for name, per in rays.items():
+        row: list[object] = [name]
+        for role in roles:
+            st = per.get(role, {})
+            row += [
+                st.get("scenarios", 0),
+                _cm(st.get("median_mean_error_m")),
+                pct_text(st.get("beats_reference_share")),
+            ]
+        rows.append(row)
+    header = ["ray"]
+    for role in roles:
+        header += [f"{role} n", f"{role} median", f"{role} beats reference"]
+    return [
+        "## Ray models (deixis frames, unsmoothed; `rays` of each scenario)",
+        "",
+        "Each ray cast per frame through the deixis frames' keypoints (`lab/evaluate/rays.py`); "
+        "a scenario's figure is the ray's mean error, unsmoothed, against the reference's "
+        "smoothed mean error.",
+        "",
+        md_table(header, rows),
+        "",
+    ]
 
 
 def _cm(value: float | None) -> str:
@@ -192,7 +252,9 @@ def markdown(result: Mapping[str, Any]) -> str:
     for mode in MODES:
         header += [f"{mode} n", f"{mode} median", f"{mode} p90", f"{mode} worst"]
     header += ["deixis beats reference", "unscored scenarios"]
-    lines += [md_table(header, rows), "", "## Per scenario", ""]
+    lines += [md_table(header, rows), ""]
+    lines += ray_markdown(sw.get("rays") or {}, roles)
+    lines += ["## Per scenario", ""]
     srows: list[list[object]] = []
     for e in result["scenarios"]:
         p = e["parameters"]

@@ -312,3 +312,37 @@ def test_a_scenario_seed_without_scenarios_is_refused(capsys: pytest.CaptureFixt
     assert "give --scenarios N" in capsys.readouterr().err
     assert run_sweep(settings, _args(scenarios=0)) == 2
     assert "--scenarios 0" in capsys.readouterr().err
+
+
+def test_ray_models_are_summarised_over_the_scenarios_that_measured_them(
+    drawn: list[Scenario],
+) -> None:
+    def with_rays(entry: dict[str, Any], sw: float, ew: float) -> dict[str, Any]:
+        entry["rays"] = {
+            "dominant": {
+                "shoulder_wrist": {"samples": 5, "mean_error_m": sw},
+                "elbow_wrist": {"samples": 5, "mean_error_m": ew},
+            }
+        }
+        return entry
+
+    entries = _entries(drawn)
+    with_rays(entries[0], 0.025, 0.035)  # reference 3 cm: shoulder_wrist wins, elbow loses
+    with_rays(entries[3], 0.02, 0.04)  # reference 5 cm: both win
+    rays = sweep_stats(entries, ["dominant", "non_dominant"])["rays"]
+    sw, ew = rays["shoulder_wrist"]["dominant"], rays["elbow_wrist"]["dominant"]
+    assert sw["scenarios"] == 2 and sw["median_mean_error_m"] == pytest.approx(0.0225)
+    assert sw["beats_reference_share"] == 1.0
+    assert ew["median_mean_error_m"] == pytest.approx(0.0375)
+    assert ew["beats_reference_share"] == 0.5
+    assert rays["blend"]["dominant"]["scenarios"] == 0
+    assert rays["shoulder_wrist"]["non_dominant"]["median_mean_error_m"] is None
+    text = markdown(
+        {
+            "scenarios": entries,
+            "sweep": sweep_stats(entries, ["dominant", "non_dominant"]),
+            "scenario_seed": 101,
+            "samples_per_target": 5,
+        }
+    )
+    assert "## Ray models" in text and "elbow_wrist" in text
