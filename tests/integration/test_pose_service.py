@@ -29,20 +29,33 @@ pytestmark = pytest.mark.integration
 CAM = "cam0"
 
 
+#: Per backend: a graph of the wrong signature, and what its error must spell out.
+UNUSABLE = {
+    "movenet": (TensorProto.UINT8, None, ["uint8 [1, ?, ?, 3]"]),
+    "blazepose": (
+        TensorProto.FLOAT,
+        [1, 3, 256, 256],
+        ["BlazePose landmark", "float [1, 256, 256, 3]"],
+    ),
+}
+
+
+@pytest.mark.parametrize("backend", sorted(UNUSABLE))
 @pytest.mark.parametrize("kind", ["missing", "corrupt", "wrong_signature"])
 def test_unusable_model_stops_the_service_at_start(
-    net: Net, hub: object, tmp_path: Path, kind: str
+    net: Net, hub: object, tmp_path: Path, backend: str, kind: str
 ) -> None:
-    path = tmp_path / f"{kind}.onnx"
+    dtype, shape, needs = UNUSABLE[backend]
+    path = tmp_path / f"{backend}-{kind}.onnx"
     if kind == "corrupt":
         path.write_bytes(bytes(range(256)) * 40)
     elif kind == "wrong_signature":
-        identity_graph(path, TensorProto.UINT8)
+        identity_graph(path, dtype, shape)
     result = run_deixis(
         "run",
         "pose",
         "--set",
-        "pose.backend=movenet",
+        f"pose.backend={backend}",
         "--set",
         f"pose.model={path}",
         env=net.env,
@@ -55,7 +68,8 @@ def test_unusable_model_stops_the_service_at_start(
         "wrong_signature": "wrong signature",
     }[kind]
     assert str(path) in result.stderr and expected in result.stderr, result.stderr[-2000:]
-    assert "uint8 [1, ?, ?, 3]" in result.stderr  # what MoveNet needs, spelled out
+    for need in needs:  # what the model needs, spelled out
+        assert need in result.stderr, result.stderr[-2000:]
 
 
 def _info(width: int, height: int) -> CameraInfo:
@@ -210,36 +224,6 @@ def test_bad_frames_are_counted_and_dropped_and_good_ones_served(
             if proc.poll() is None:
                 proc.kill()
     assert proc.returncode == 0, proc.stderr.read() if proc.stderr else ""
-
-
-@pytest.mark.parametrize("kind", ["missing", "corrupt", "wrong_signature"])
-def test_unusable_blazepose_model_stops_the_service_at_start(
-    net: Net, hub: object, tmp_path: Path, kind: str
-) -> None:
-    path = tmp_path / f"landmarks-{kind}.onnx"
-    if kind == "corrupt":
-        path.write_bytes(bytes(range(256)) * 40)
-    elif kind == "wrong_signature":
-        identity_graph(path, TensorProto.FLOAT, [1, 3, 256, 256])
-    result = run_deixis(
-        "run",
-        "pose",
-        "--set",
-        "pose.backend=blazepose",
-        "--set",
-        f"pose.model={path}",
-        env=net.env,
-        timeout=60,
-    )
-    assert result.returncode == 3, result.stderr[-2000:]
-    expected = {
-        "missing": "does not exist",
-        "corrupt": "not a loadable ONNX model",
-        "wrong_signature": "wrong signature",
-    }[kind]
-    assert str(path) in result.stderr and expected in result.stderr, result.stderr[-2000:]
-    assert "BlazePose landmark" in result.stderr
-    assert "float [1, 256, 256, 3]" in result.stderr  # what the landmark model needs
 
 
 def test_blazepose_service_serves_the_blazepose_layout_and_drops_lost_people(

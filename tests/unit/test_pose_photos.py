@@ -63,6 +63,22 @@ def assert_near_labels(
     assert not misses, "; ".join(misses)
 
 
+def pedestrians_matched(people: list[Person2D]) -> set[int]:
+    """The labelled vtest boxes the people fall in; each person in exactly one, none twice."""
+    matched: set[int] = set()
+    for p in people:
+        cx, cy = centre(p)
+        hits = [
+            i
+            for i, (x0, y0, x1, y1) in enumerate(VTEST_BOXES)
+            if x0 - 15 <= cx <= x1 + 15 and y0 - 15 <= cy <= y1 + 15
+        ]
+        assert len(hits) == 1, f"person at ({cx:.0f}, {cy:.0f}) matches labelled boxes {hits}"
+        assert hits[0] not in matched, "two detections of one pedestrian"
+        matched.add(hits[0])
+    return matched
+
+
 def test_messi_one_person_arms_where_labelled(movenet: MoveNetBackend) -> None:
     people = movenet.infer(rgb("messi5.jpg"))
     assert len(people) == 1
@@ -88,18 +104,7 @@ def test_basketball_two_people_left_man_arms_where_labelled(
 
 
 def test_vtest_finds_the_pedestrians_and_nothing_else(movenet: MoveNetBackend) -> None:
-    people = movenet.infer(rgb("vtest_frame600.png"))
-    matched: set[int] = set()
-    for p in people:
-        cx, cy = centre(p)
-        hits = [
-            i
-            for i, (x0, y0, x1, y1) in enumerate(VTEST_BOXES)
-            if x0 - 15 <= cx <= x1 + 15 and y0 - 15 <= cy <= y1 + 15
-        ]
-        assert len(hits) == 1, f"person at ({cx:.0f}, {cy:.0f}) matches labelled boxes {hits}"
-        assert hits[0] not in matched, "two detections of one pedestrian"
-        matched.add(hits[0])
+    matched = pedestrians_matched(movenet.infer(rgb("vtest_frame600.png")))
     # Five of the six; the sixth, about 70 px tall at the far left, is beyond MoveNet Lightning.
     assert len(matched) >= 5, matched
 
@@ -150,18 +155,7 @@ def test_blazepose_basketball_two_people_left_man_arms_where_labelled(
 
 def test_blazepose_vtest_each_person_is_one_pedestrian(blazepose: BlazePoseBackend) -> None:
     blazepose.reset()
-    people = blazepose.infer(rgb("vtest_frame600.png"))
-    matched: set[int] = set()
-    for p in people:
-        cx, cy = centre(p)
-        hits = [
-            i
-            for i, (x0, y0, x1, y1) in enumerate(VTEST_BOXES)
-            if x0 - 15 <= cx <= x1 + 15 and y0 - 15 <= cy <= y1 + 15
-        ]
-        assert len(hits) == 1, f"person at ({cx:.0f}, {cy:.0f}) matches labelled boxes {hits}"
-        assert hits[0] not in matched, "two regions on one pedestrian"
-        matched.add(hits[0])
+    matched = pedestrians_matched(blazepose.infer(rgb("vtest_frame600.png")))
     # One landmark run per person MoveNet boxes: its five (the sixth is beyond it).
     assert len(matched) >= 5, matched
 
