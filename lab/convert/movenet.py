@@ -484,8 +484,11 @@ def default_photos() -> list[Path]:
     return sorted(p for p in data.glob("*") if p.suffix.lower() in {".jpg", ".jpeg", ".png"})
 
 
-def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def converter_parser(
+    description: str, bundled: Path, expected_sha256: str, photo_help: str
+) -> argparse.ArgumentParser:
+    """The options every converter script takes (MoveNet's and BlazePose's)."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument(
         "--workdir", type=Path, help="work directory (default: a fresh temporary directory)"
     )
@@ -498,20 +501,60 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--output",
         type=Path,
-        default=BUNDLED_MODEL,
+        default=bundled,
         help="where to write the ONNX model (default: the bundled model in services/pose/models)",
     )
-    parser.add_argument(
-        "--photo",
-        type=Path,
-        action="append",
-        default=None,
-        help="extra real photo for the equivalence check (default: tests/data/*)",
-    )
+    parser.add_argument("--photo", type=Path, action="append", default=None, help=photo_help)
     parser.add_argument(
         "--accept-new-hash",
         action="store_true",
-        help=f"write the output even if its sha256 is not {EXPECTED_ONNX_SHA256[:12]}…",
+        help=f"write the output even if its sha256 is not {expected_sha256[:12]}…",
+    )
+    return parser
+
+
+def open_workdir(args: argparse.Namespace, prefix: str) -> tuple[Path, bool]:
+    """(the work directory, whether it is a temporary one to remove afterwards)."""
+    temporary = args.workdir is None
+    workdir = Path(tempfile.mkdtemp(prefix=prefix)) if temporary else args.workdir
+    workdir = workdir.resolve()
+    workdir.mkdir(parents=True, exist_ok=True)
+    return workdir, temporary
+
+
+def write_if_expected(
+    args: argparse.Namespace, onnx_path: Path, expected_sha256: str
+) -> str | None:
+    """Copy the model to --output atomically when its hash is the recorded one (or the user
+    accepts a new one); its sha256, or None when it was not written."""
+    digest = sha256_file(onnx_path)
+    if digest != expected_sha256:
+        log(f"WARNING: sha256 {digest} differs from the recorded {expected_sha256}")
+        if not args.accept_new_hash:
+            log("not writing the output (pass --accept-new-hash to write it anyway)")
+            return None
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    staging = args.output.with_name(args.output.name + ".tmp")
+    shutil.copyfile(onnx_path, staging)
+    os.replace(staging, args.output)
+    return digest
+
+
+def clean_workdir(args: argparse.Namespace, workdir: Path, temporary: bool) -> None:
+    """Remove what the run made unless --keep-venv: all of a temporary workdir, else the venv."""
+    venv = workdir / "venv"
+    if not args.keep_venv:
+        shutil.rmtree(workdir if temporary else venv, ignore_errors=True)
+    else:
+        log(f"kept {workdir if temporary else venv}")
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    parser = converter_parser(
+        __doc__.split("\n\n")[0],
+        BUNDLED_MODEL,
+        EXPECTED_ONNX_SHA256,
+        "extra real photo for the equivalence check (default: tests/data/*)",
     )
     return parser.parse_args(argv)
 
@@ -519,10 +562,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     base_python = find_base_python(args.python)
-    temporary = args.workdir is None
-    workdir = Path(tempfile.mkdtemp(prefix="convert-movenet-")) if temporary else args.workdir
-    workdir = workdir.resolve()
-    workdir.mkdir(parents=True, exist_ok=True)
+    workdir, temporary = open_workdir(args, "convert-movenet-")
     venv = workdir / "venv"
     env = converter_env()
     photos = args.photo if args.photo is not None else default_photos()
@@ -532,26 +572,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         fetch_tflite(venv, workdir, env)
         onnx_path = convert(venv, workdir, env)
         worst = verify(venv, workdir, onnx_path, photos, env)
-        digest = sha256_file(onnx_path)
         size = onnx_path.stat().st_size
-        if digest != EXPECTED_ONNX_SHA256:
-            log(f"WARNING: sha256 {digest} differs from the recorded {EXPECTED_ONNX_SHA256}")
-            if not args.accept_new_hash:
-                log("not writing the output (pass --accept-new-hash to write it anyway)")
-                return 1
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        staging = args.output.with_name(args.output.name + ".tmp")
-        shutil.copyfile(onnx_path, staging)
-        os.replace(staging, args.output)
+        digest = write_if_expected(args, onnx_path, EXPECTED_ONNX_SHA256)
+        if digest is None:
+            return 1
         log(f"wrote {args.output} ({size} bytes)")
         log(f"max abs diff: {worst:.3g}")
         print(f"sha256 {digest}  {args.output.name}")
         return 0
     finally:
-        if not args.keep_venv:
-            shutil.rmtree(workdir if temporary else venv, ignore_errors=True)
-        else:
-            log(f"kept {workdir if temporary else venv}")
+        clean_workdir(args, workdir, temporary)
 
 
 if __name__ == "__main__":
