@@ -10,7 +10,15 @@ from schemas.base import Finite, Hand, Message, Model, Point3
 
 #: The ray a deixis-mode point was cast along (`pointer.ray`); the reference always uses
 #: shoulder_wrist.
-RayModel = Literal["shoulder_wrist", "elbow_wrist", "eye_index", "shoulder_index", "blend"]
+RayModel = Literal[
+    "shoulder_wrist",
+    "elbow_wrist",
+    "eye_index",
+    "shoulder_index",
+    "blend",
+    "shoulder_fingertip",
+    "eye_fingertip",
+]
 
 
 class TableCovariance(Model):

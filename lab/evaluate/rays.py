@@ -36,6 +36,8 @@ RAYS: dict[str, str | tuple[str, str]] = {
     "shoulder_index_knuckle": "shoulder_index",
     "eye_index_knuckle": "eye_index",
     "eye_wrist": ("eye", "wrist"),
+    "shoulder_fingertip": "shoulder_fingertip",
+    "eye_fingertip": "eye_fingertip",
 }
 #: Points beyond shoulder and wrist: without any of them there is nothing new to measure.
 EXTRA_POINTS = ("elbow", "index_knuckle", "eye")

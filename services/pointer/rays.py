@@ -7,7 +7,13 @@ direction, and people aim with the forearm and finger, so deixis can cast others
 - `shoulder_index` / `eye_index`: through the index landmark (BlazePose's is the knuckle);
 - `blend`: from the wrist, along a direction that turns from shoulder->wrist toward the forearm
   as the elbow bends (weight bend / `full_bend_deg`, capped at 1): straight arms keep the long,
-  steady shoulder baseline, bent ones follow the forearm.
+  steady shoulder baseline, bent ones follow the forearm;
+- `shoulder_fingertip` / `eye_fingertip`: through the fingertip, estimated by carrying the
+  forearm's line on past the wrist by a hand's length (`HAND_PER_FOREARM` of the measured
+  forearm: the pointing finger continues the forearm, and no layout here has a fingertip; the
+  BlazePose index landmark is the knuckle). Eye->fingertip is the line people sight along
+  (Mayer et al., CHI 2015; Henriques et al. 2014), shoulder->fingertip the reference's line moved
+  to the finger.
 
 Pure numpy: camera-frame points in, (origin, through) out, or the names of what is missing.
 """
@@ -30,6 +36,10 @@ RAY_MODELS: tuple[RayModel, ...] = get_args(RayModel)
 #: The elbow bend at which `blend` follows the forearm alone (degrees); fixed a priori, not fitted.
 FULL_BEND_DEG = 30.0
 
+#: Wrist to index tip over elbow to wrist: 0.108 H / 0.146 H (Drillis & Contini), a ratio of
+#: the person's own segments, so no height is needed.
+HAND_PER_FOREARM = 0.108 / 0.146
+
 #: Each plain ray by name: (origin joint, through joint).
 LINES: dict[str, tuple[str, str]] = {
     "shoulder_wrist": ("shoulder", "wrist"),
@@ -41,7 +51,17 @@ LINES: dict[str, tuple[str, str]] = {
 NEEDS: dict[str, tuple[str, ...]] = {
     **LINES,
     "blend": ("shoulder", "elbow", "wrist"),
+    "shoulder_fingertip": ("shoulder", "elbow", "wrist"),
+    "eye_fingertip": ("eye", "elbow", "wrist"),
 }
+#: The fingertip rays: their origin joint.
+FINGERTIP_ORIGIN = {"shoulder_fingertip": "shoulder", "eye_fingertip": "eye"}
+
+
+def fingertip(elbow: FloatArray, wrist: FloatArray) -> FloatArray:
+    """The index fingertip of a pointing hand: the forearm's line carried past the wrist."""
+    out: FloatArray = wrist + HAND_PER_FOREARM * (wrist - elbow)
+    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,6 +108,10 @@ def make_ray(
         o, t = joints[origin], joints[through]
         assert o is not None and t is not None
         return Ray(o, t)
+    if model in FINGERTIP_ORIGIN:
+        o, e, w = joints[FINGERTIP_ORIGIN[model]], joints["elbow"], joints["wrist"]
+        assert o is not None and e is not None and w is not None
+        return Ray(o, fingertip(e, w))
     s, e, w = joints["shoulder"], joints["elbow"], joints["wrist"]
     assert s is not None and e is not None and w is not None
     k = blend_weight(elbow_bend_deg(s, e, w), full_bend_deg)

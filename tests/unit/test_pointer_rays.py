@@ -9,10 +9,12 @@ import pytest
 
 from services.pointer.rays import (
     FULL_BEND_DEG,
+    HAND_PER_FOREARM,
     RAY_MODELS,
     Ray,
     blend_weight,
     elbow_bend_deg,
+    fingertip,
     make_ray,
 )
 
@@ -40,6 +42,8 @@ def test_every_model_is_known_and_the_setting_names_them_all() -> None:
         "eye_index",
         "shoulder_index",
         "blend",
+        "shoulder_fingertip",
+        "eye_fingertip",
     }
     with pytest.raises(ValueError, match="unknown ray model"):
         make_ray("nose_toe", arm(0.0))
@@ -91,3 +95,19 @@ def test_a_missing_joint_is_named() -> None:
     assert make_ray("elbow_wrist", j) == ["elbow"]
     assert isinstance(make_ray("shoulder_wrist", j), Ray)
     assert blend_weight(math.nan) == 0.0
+
+
+def test_the_fingertip_carries_the_forearm_on_by_a_hand_length() -> None:
+    j = arm(25.0)
+    e, w = j["elbow"], j["wrist"]
+    assert e is not None and w is not None
+    tip = fingertip(e, w)
+    assert np.linalg.norm(tip - w) == pytest.approx(HAND_PER_FOREARM * 0.25)
+    assert direction(Ray(w, tip)) == pytest.approx(direction(Ray(e, w)))
+    ray = make_ray("shoulder_fingertip", j)
+    assert isinstance(ray, Ray)
+    assert ray.origin == pytest.approx(SHOULDER) and ray.through == pytest.approx(tip)
+    assert make_ray("eye_fingertip", j) == ["eye"]
+    j["eye"] = SHOULDER + np.array([0.0, -0.3, 0.1])
+    eye_ray = make_ray("eye_fingertip", j)
+    assert isinstance(eye_ray, Ray) and eye_ray.through == pytest.approx(tip)
