@@ -22,7 +22,7 @@ from schemas.base import WORKPLANE_FRAME, Message, Point3, camera_frame, now
 from schemas.camera import CameraInfo, DistortionModel, Frame, Image
 from schemas.codec import DecodeError, decode, encode, encoding_of
 from schemas.interaction import Detection, Detections, RobotCommand, Say, Transcript
-from schemas.pointer import PointedPoint
+from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset
 from schemas.pose import COCO17, BBox, Keypoint2D, People2D, Person2D
 from schemas.sim import SimTruth
 from schemas.status import ServiceStatus
@@ -54,6 +54,8 @@ __all__ = [
     "Plane",
     "Point3",
     "PointedPoint",
+    "PointingConfirmation",
+    "PointingReset",
     "ResultRequest",
     "ResultResponse",
     "RobotCommand",

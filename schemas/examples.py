@@ -27,7 +27,7 @@ from schemas.action import (
 from schemas.base import Message, Point3
 from schemas.camera import CameraInfo, DistortionModel, Frame, Image
 from schemas.interaction import Detection, Detections, RobotCommand, Say, Transcript
-from schemas.pointer import PointedPoint, TableCovariance
+from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset, TableCovariance
 from schemas.pose import BBox, Keypoint2D, People2D, Person2D
 from schemas.sim import SimTruth
 from schemas.status import ServiceStatus
@@ -143,6 +143,17 @@ def example_messages() -> list[Message]:
             frame_stamp=STAMP,
             stamp=STAMP + 0.02,
         ),
+        PointingConfirmation(
+            camera_id="cam0",
+            hand="right",
+            gesture_point=_p("workplane", 0.41, 0.29, 0.0),
+            target=_p("workplane", 0.4, 0.3, 0.0),
+            source="grasp",
+            track_id=1,
+            task_id=GOAL,
+            stamp=STAMP + 0.5,
+        ),
+        PointingReset(camera_id="cam0", hand=None, reason="new operator", stamp=STAMP),
         Workspace(
             camera_id="cam0",
             corners=[

@@ -67,6 +67,16 @@ def pointer_projection(cell: str, cam: str) -> str:
     return f"{cell_prefix(cell)}/pointer/{chunk(cam, 'camera id')}/projection"
 
 
+def pointer_confirm(cell: str, cam: str) -> str:
+    """PointingConfirmation: a confirmed selection for the pointer's online correction."""
+    return f"{cell_prefix(cell)}/pointer/{chunk(cam, 'camera id')}/confirm"
+
+
+def pointer_confirm_reset(cell: str, cam: str) -> str:
+    """PointingReset: forget the online correction (per operator, or on demand)."""
+    return f"{pointer_confirm(cell, cam)}/reset"
+
+
 def workspace(cell: str) -> str:
     return f"{cell_prefix(cell)}/workspace"
 
@@ -153,6 +163,16 @@ KEY_TABLE: tuple[tuple[str, str, str], ...] = (
         "each of pointer.modes (deixis, reference) on the same frames",
     ),
     ("deixis/{cell}/pointer/{cam}/projection", "JPEG bytes", "annotated view, throttled"),
+    (
+        "deixis/{cell}/pointer/{cam}/confirm",
+        "PointingConfirmation",
+        "a confirmed selection: gesture point and true target, workplane",
+    ),
+    (
+        "deixis/{cell}/pointer/{cam}/confirm/reset",
+        "PointingReset",
+        "forget the online correction",
+    ),
     ("deixis/{cell}/workspace", "Workspace", "corners, plane, workplane frame; queryable too"),
     ("deixis/{cell}/detections", "Detections", "objects with class, id, position, score"),
     ("deixis/{cell}/speech/transcript", "Transcript", "text, is_final, confidence"),

@@ -82,3 +82,48 @@ class PointedPoint(Message):
         if self.valid and self.point is None:
             raise ValueError("a valid PointedPoint needs a point")
         return self
+
+
+ConfirmationSource = Literal["grasp", "speech", "evaluation"]
+
+
+class PointingConfirmation(Message):
+    """A selection that turned out right: where the pointer said the hand pointed, beside where
+    the selected object really is. The pointer learns its per-hand online correction from these
+    pairs (`pointer.online_correction`)."""
+
+    schema_name = "PointingConfirmation"
+
+    camera_id: str = Field(min_length=1)
+    hand: Hand
+    gesture_point: Point3 = Field(
+        description="the pointed window's mean the selection rested on, workplane frame, as "
+        "the pointer published it (its corrections applied)"
+    )
+    target: Point3 = Field(description="the selected object's known position, workplane frame")
+    source: ConfirmationSource = Field(
+        description="what confirmed it: the robot's grasp, the operator's spoken yes, or an "
+        "evaluation's ground truth"
+    )
+    track_id: int | None = Field(default=None, description="the operator's pose track, if known")
+    task_id: str | None = Field(default=None, description="the task or goal it confirms")
+    stamp: Finite
+
+    @model_validator(mode="after")
+    def _workplane(self) -> PointingConfirmation:
+        for name in ("gesture_point", "target"):
+            frame = getattr(self, name).frame
+            if frame != "workplane":
+                raise ValueError(f"{name} must be in the workplane frame, not {frame!r}")
+        return self
+
+
+class PointingReset(Message):
+    """Forget the online correction learned so far (a new operator, a moved camera)."""
+
+    schema_name = "PointingReset"
+
+    camera_id: str = Field(min_length=1)
+    hand: Hand | None = Field(default=None, description="one hand's correction; None: both")
+    reason: str = Field(default="", description="why, for the pointer's log")
+    stamp: Finite

@@ -21,7 +21,7 @@ from schemas.action import (
 from schemas.base import Message
 from schemas.camera import CameraInfo, Frame
 from schemas.interaction import Detections, RobotCommand, Say, Transcript
-from schemas.pointer import PointedPoint
+from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset
 from schemas.pose import People2D
 from schemas.sim import SimTruth
 from schemas.status import ServiceStatus
@@ -32,6 +32,8 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
     CameraInfo,
     People2D,
     PointedPoint,
+    PointingConfirmation,
+    PointingReset,
     Workspace,
     SimTruth,
     ServiceStatus,

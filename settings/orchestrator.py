@@ -68,4 +68,12 @@ class OrchestratorSettings(Section):
     handover_hand: Literal["any", "left", "right"] = "any"
     wrist_max_age_s: float = Field(default=1.0, gt=0)
     feedback_interval_s: float = Field(default=0.5, gt=0)
+    confirm_words: list[str] = Field(
+        default_factory=lambda: ["yes", "yeah", "yep", "correct", "exactly", "that's it"],
+        description="a transcript starting with one confirms the last pick for the pointer's "
+        "online correction (pointer.online_correction.sources has speech)",
+    )
+    confirm_window_s: float = Field(
+        default=5.0, gt=0, description="how long after a pick command a yes confirms it"
+    )
     keep_results_s: float = Field(default=120.0, ge=0)

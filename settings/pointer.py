@@ -46,6 +46,59 @@ class JointDepth(Section):
         return {"shoulder": self.shoulder, "elbow": self.elbow, "wrist": self.wrist}
 
 
+ConfirmSource = Literal["grasp", "speech", "evaluation"]
+
+
+def _all_sources() -> list[ConfirmSource]:
+    return ["grasp", "speech", "evaluation"]
+
+
+class OnlineCorrectionSettings(Section):
+    """deixis mode: a per-hand table correction learned from confirmed selections while the
+    cell runs (services/pointer/online.py). Off by default: the reference comparison measures
+    the pointer as it is."""
+
+    enabled: bool = Field(default=False, description="learn from PointingConfirmation messages")
+    sources: list[ConfirmSource] = Field(
+        default_factory=_all_sources,
+        min_length=1,
+        description="confirmations learned from: grasp (a commanded pick), speech (a yes), "
+        "evaluation (ground truth)",
+    )
+    forgetting: float = Field(
+        default=0.95,
+        gt=0.0,
+        le=1.0,
+        description="weight an older pair keeps per new one (1: never forget; 0.95: about the "
+        "last 20 pairs count)",
+    )
+    ridge_m2: float = Field(
+        default=1e-3, ge=0.0, description="pull of the linear part toward the identity, m^2"
+    )
+    min_affine_pairs: int = Field(
+        default=6, ge=3, description="pairs since the reset before the map may scale or turn"
+    )
+    max_offset_m: float = Field(
+        default=0.10, gt=0.0, description="largest shift the correction may apply"
+    )
+    max_scale: float = Field(
+        default=0.15, ge=0.0, lt=1.0, description="the linear part's stretch or squash, at most"
+    )
+    max_rotation_deg: float = Field(
+        default=10.0, ge=0.0, le=45.0, description="the linear part's turn, at most"
+    )
+    reset_on_new_operator: bool = Field(
+        default=True, description="forget when the chosen operator's track id changes"
+    )
+
+    @field_validator("sources")
+    @classmethod
+    def _sources_unique(cls, value: list[ConfirmSource]) -> list[ConfirmSource]:
+        if len(set(value)) != len(value):
+            raise ValueError(f"pointer.online_correction.sources lists a source twice: {value}")
+        return value
+
+
 class PointerSettings(Section):
     modes: list[PointerMode] = Field(
         default_factory=_default_modes,
@@ -58,6 +111,7 @@ class PointerSettings(Section):
         description="deixis mode: per-hand table correction from `deixis evaluate accuracy "
         "--fit-correction FILE`; None: points as measured",
     )
+    online_correction: OnlineCorrectionSettings = Field(default_factory=OnlineCorrectionSettings)
     hands: list[Hand] = Field(default_factory=lambda: list(BOTH_HANDS))
     operator: Literal["nearest", "track"] = "nearest"
     track_id: int | None = None

@@ -11,7 +11,7 @@ from schemas.action import (
     TaskResult,
 )
 from schemas.interaction import RobotCommand, Say, Transcript
-from schemas.pointer import PointedPoint
+from schemas.pointer import PointedPoint, PointingConfirmation
 from schemas.workspace import Workspace
 from services.runtime.manifest import (
     KeyUse,
@@ -52,6 +52,13 @@ MANIFEST = Manifest(
             note="workplane frame",
         ),
         KeyUse("publish", "deixis/{cell}/feedback/say", Say, note="text for a speech synthesiser"),
+        KeyUse(
+            "publish",
+            "deixis/{cell}/pointer/{cam}/confirm",
+            PointingConfirmation,
+            when="pointer.online_correction.enabled",
+            note="a gesture pick commanded (grasp) or a spoken yes after it",
+        ),
         *action_server("deixis/{cell}/orchestrator", TaskGoal, TaskFeedback, TaskResult),
         *action_client(
             "deixis/{cell}/snap/{strategy}", SelectionGoal, SelectionFeedback, SelectionResult

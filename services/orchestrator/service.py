@@ -18,6 +18,7 @@ from schemas.interaction import Say, Transcript
 from schemas.pointer import PointedPoint
 from schemas.workspace import Workspace
 from services.orchestrator.commands import parse_command
+from services.orchestrator.confirm import Confirmer
 from services.orchestrator.handover import WristTracker
 from services.orchestrator.race import Strategies
 from services.orchestrator.tasks import Outputs, TaskRunner
@@ -49,6 +50,17 @@ class Orchestrator:
         self.command_pub = node.publisher(keys.robot_command(s.cell), block=True)
         self.say_pub = node.publisher(keys.feedback_say(s.cell), block=True)
         self.tasks: dict[str, str] = {}  # running goal id -> task name
+        self.confirmer: Confirmer | None = None
+        oc = s.pointer.online_correction
+        if oc.enabled and {"grasp", "speech"} & set(oc.sources):
+            confirm_pub = node.publisher(keys.pointer_confirm(s.cell, s.camera.id), block=True)
+            self.confirmer = Confirmer(
+                s.camera.id,
+                oc.sources,
+                self.o.confirm_words,
+                self.o.confirm_window_s,
+                confirm_pub.put,
+            )
         strategies = Strategies(node)
         for name in {n for names in self.o.strategies.values() for n in names}:
             strategies.client(name)  # subscribed to feedback and status before the first task
@@ -58,6 +70,7 @@ class Orchestrator:
             Outputs(self.command_pub.put, self.say),
             self.wrists,
             lambda: self.workspace,
+            self.confirmer,
         )
         self.server: ActionServer[TaskGoal, TaskResult, TaskFeedback] = ActionServer(
             node,
@@ -86,6 +99,8 @@ class Orchestrator:
         if reason is not None:
             self.node.counters.dropped[f"transcript_{reason}"] += 1
             return
+        if self.confirmer is not None and self.confirmer.heard(t.text, time.time()):
+            return  # a yes for the last pick: a confirmation, not a command
         cmd = parse_command(t.text, self.o.commands)
         if cmd is None:
             return  # not a command: evidence for the speech strategies only

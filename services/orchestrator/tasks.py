@@ -13,6 +13,7 @@ from schemas.base import WORKPLANE_FRAME, Point3
 from schemas.interaction import RobotCommand
 from schemas.workspace import Workspace
 from services.orchestrator import phrases
+from services.orchestrator.confirm import Confirmer
 from services.orchestrator.context import Selection, SelectionFailed, TaskContext
 from services.orchestrator.fusion import select_fusion
 from services.orchestrator.handover import WristTracker
@@ -58,12 +59,14 @@ class TaskRunner:
         outputs: Outputs,
         wrists: WristTracker,
         workspace: Callable[[], Workspace | None],
+        confirmer: Confirmer | None = None,
     ) -> None:
         self.settings = settings
         self.strategies = strategies
         self.outputs = outputs
         self.wrists = wrists
         self.workspace = workspace
+        self.confirmer = confirmer
         #: When the last task succeeded: evidence before it was used up and never counts again.
         self.consumed_until = 0.0
 
@@ -135,6 +138,8 @@ class TaskRunner:
         )
         self.outputs.command(command)
         self.consumed_until = now
+        if self.confirmer is not None:
+            self.confirmer.selected(task_id, g.task, r, now)
         say(phrases.doing(g.task, r.target_name))
         feedback("commanded", f"{g.task} {r.target_id} ({r.strategy})")
         return TaskResult(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from schemas.camera import Frame
-from schemas.pointer import PointedPoint
+from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset
 from schemas.pose import People2D
 from schemas.workspace import Workspace
 from services.runtime.manifest import KeyUse, Manifest, Policy, announced
@@ -38,6 +38,24 @@ MANIFEST = Manifest(
             "deixis/{cell}/pointer/{cam}/projection",
             encoding="image/jpeg",
             note="annotated view, pointer.projection_fps",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/pointer/{cam}/confirm",
+            PointingConfirmation,
+            Policy.FIFO,
+            256,
+            when="pointer.online_correction.enabled",
+            note="a confirmed selection: a pair for the online correction",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/pointer/{cam}/confirm/reset",
+            PointingReset,
+            Policy.FIFO,
+            256,
+            when="pointer.online_correction.enabled",
+            note="forget the online correction",
         ),
         KeyUse("serve", "deixis/{cell}/workspace", Workspace, note="the workspace in use"),
         KeyUse(

@@ -12,13 +12,14 @@ from numpy.typing import NDArray
 from schemas import keys
 from schemas.base import WORKPLANE_FRAME, Hand, Point3, camera_frame
 from schemas.camera import Frame
-from schemas.pointer import PointedPoint
+from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset
 from schemas.pose import People2D, Person2D
 from services.geometry import GeometryError, Intrinsics, workplane_to_camera
 from services.geometry.intrinsics import intrinsics_of
 from services.pointer.annotate import draw_projection
 from services.pointer.correction import CorrectionError, PointingCorrection, load_correction
 from services.pointer.locate import HandHit, locate_hands
+from services.pointer.online import OnlineCorrection, OnlineParams
 from services.pointer.operator import OperatorSelector
 from services.pointer.reference import ReferenceWorkspace, locate_hands_reference
 from services.pointer.smoothing import MovingAverage, OneEuro, Passthrough, PointFilter
@@ -84,6 +85,7 @@ class Pointer:
                 ", ".join(sorted(self.correction.hands)),
                 self.p.correction_file,
             )
+        self.online = _online(self.p)
         self.set_workspace(workspace)
 
     def set_workspace(self, workspace: WorkspaceModel) -> None:
@@ -134,19 +136,69 @@ class Pointer:
             self.p.joint_depth_m.as_map(),
         )
 
-    def _correct(self, hand: str) -> bool:
-        return self.correction is not None and self.correction.for_hand(hand) is not None
-
-    def _corrected(self, hand: str, point: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The hand's table map applied in the workplane, back on the plane in camera frame."""
-        assert self.correction is not None
-        corr = self.correction.for_hand(hand)
-        assert corr is not None
-        xy = corr.apply(self.workspace.to_workplane(point)[0, :2])[0]
+    def _corrected(self, hand: str, point: NDArray[np.float64]) -> tuple[NDArray[np.float64], str]:
+        """The hand's table maps applied in the workplane (the file's first, the online one
+        after it), back on the plane in camera frame; and the suffix that says which."""
+        corr = None if self.correction is None else self.correction.for_hand(hand)
+        online = self.online is not None and self.online.applies(hand)
+        if corr is None and not online:
+            return point, ""
+        xy = self.workspace.to_workplane(point)[0, :2]
+        suffix = ""
+        if corr is not None:
+            xy, suffix = corr.apply(xy)[0], "+correction"
+        if online:
+            assert self.online is not None
+            xy, suffix = self.online.apply(hand, xy)[0], suffix + "+online"
         on_plane: NDArray[np.float64] = workplane_to_camera(
             self.workspace.frame, np.array([xy[0], xy[1], 0.0])
         )[0]
-        return on_plane
+        return on_plane, suffix
+
+    def confirm(self, c: PointingConfirmation) -> tuple[str, str] | None:
+        """Learn from a confirmed selection; (kind, detail) when it cannot be used."""
+        oc = self.p.online_correction
+        if self.online is None:
+            return "online_correction_off", "pointer.online_correction.enabled is false"
+        if c.camera_id != self.settings.camera.id:
+            return "wrong_camera", f"confirmation for camera {c.camera_id!r}"
+        if c.hand not in self.p.hands:
+            return "wrong_hand", f"confirmation for the {c.hand} hand, not in pointer.hands"
+        if c.source not in oc.sources:
+            return "source_off", f"source {c.source!r} not in pointer.online_correction.sources"
+        if c.track_id is not None and self.online.operator not in (None, c.track_id):
+            return "other_operator", (
+                f"confirmation for track {c.track_id}, the operator is {self.online.operator}"
+            )
+        g, t = c.gesture_point, c.target
+        new = self.online.confirm(c.hand, (g.x, g.y), (t.x, t.y))
+        m = new.matrix
+        pairs = self.online.hands[c.hand].pairs
+        log.info(
+            "pointer: online correction %s hand from %s (pair %d): offset (%+.1f, %+.1f) cm, "
+            "linear [[%.3f, %.3f], [%.3f, %.3f]]; this miss (%+.1f, %+.1f) cm",
+            c.hand,
+            c.source,
+            pairs,
+            m[0, 2] * 100,
+            m[1, 2] * 100,
+            m[0, 0],
+            m[0, 1],
+            m[1, 0],
+            m[1, 1],
+            (t.x - g.x) * 100,
+            (t.y - g.y) * 100,
+        )
+        return None
+
+    def reset_online(self, r: PointingReset) -> tuple[str, str] | None:
+        if self.online is None:
+            return "online_correction_off", "pointer.online_correction.enabled is false"
+        if r.camera_id != self.settings.camera.id:
+            return "wrong_camera", f"reset for camera {r.camera_id!r}"
+        self.online.reset(r.hand)
+        log.info("pointer: online correction of %s reset (%s)", r.hand or "both hands", r.reason)
+        return None
 
     def process(self, people: People2D, decoded: _FrameDecoded) -> list[PointedPoint]:
         """One PointedPoint per mode and hand, primary mode first."""
@@ -156,6 +208,13 @@ class Pointer:
         person = self.selector.choose(
             people.people, decoded.depth, frame.info.depth_scale, self.p.min_keypoint_score
         )
+        if (
+            self.online is not None
+            and person is not None
+            and self.p.online_correction.reset_on_new_operator
+            and self.online.observe_operator(person.track_id)
+        ):
+            log.info("pointer: new operator (track %s): online correction reset", person.track_id)
         out = []
         now = time.time()
         for mode in self.modes:
@@ -164,9 +223,9 @@ class Pointer:
                 hit = hits[hand]
                 filt = self.filters[(mode, hand)]
                 smoothed = filt.update(hit.point, frame.stamp)
-                corrected = False
-                if mode == "deixis" and smoothed is not None and self._correct(hand):
-                    smoothed, corrected = self._corrected(hand, smoothed), True
+                applied = ""
+                if mode == "deixis" and smoothed is not None:
+                    smoothed, applied = self._corrected(hand, smoothed)
                 if mode == self.primary:
                     self.last_smoothed[hand] = smoothed
                 valid = smoothed is not None
@@ -201,13 +260,53 @@ class Pointer:
                         frame_seq=frame.seq,
                         frame_stamp=frame.stamp,
                         stamp=now,
-                        filter=f"{filt.name}+correction" if corrected else filt.name,
+                        filter=filt.name + applied,
                         mode=mode,
                     )
                 )
             if mode == self.primary:
                 self.last_hits = hits
         return out
+
+
+def _online(p: PointerSettings) -> OnlineCorrection | None:
+    oc = p.online_correction
+    if not oc.enabled:
+        return None
+    params = OnlineParams(
+        oc.forgetting,
+        oc.ridge_m2,
+        oc.min_affine_pairs,
+        oc.max_offset_m,
+        oc.max_scale,
+        oc.max_rotation_deg,
+    )
+    log.info("pointer: online correction on (forgetting %g), from %s", oc.forgetting, oc.sources)
+    return OnlineCorrection(params, tuple(p.hands))
+
+
+async def _confirmations(node: Node, pointer: Pointer) -> None:
+    """Confirmed selections and resets, in order (FIFO: each one is a pair to learn)."""
+    s = node.settings
+    confirm = node.subscribe(keys.pointer_confirm(s.cell, s.camera.id), PointingConfirmation)
+    reset = node.subscribe(keys.pointer_confirm_reset(s.cell, s.camera.id), PointingReset)
+
+    async def resets() -> None:
+        async for item in reset:
+            bad = pointer.reset_online(item.msg)
+            if bad is not None:
+                node.reject_kind(item.key, *bad)
+
+    task = asyncio.create_task(resets())
+    try:
+        async for item in confirm:
+            bad = pointer.confirm(item.msg)
+            if bad is not None:
+                node.reject_kind(item.key, *bad)
+                continue
+            node.metrics["confirmations"] = node.metrics.get("confirmations", 0.0) + 1.0
+    finally:
+        task.cancel()
 
 
 async def main(node: Node) -> None:
@@ -227,6 +326,7 @@ async def main(node: Node) -> None:
     collector = asyncio.create_task(_collect_frames(node, frame_key, cam, frames))
     people_sub = node.subscribe(keys.pose_people(s.cell, cam), People2D, Policy.LATEST)
     workspace_task: asyncio.Task[None] | None = None
+    confirm_task: asyncio.Task[None] | None = None
     work_ms = Window()
     rate = RateMeter()
     last_projection = 0.0
@@ -240,6 +340,8 @@ async def main(node: Node) -> None:
             node, pointer.workspace, s.workspace.file, s.workspace.watch_s, pointer.set_workspace
         )
         workspace_task = asyncio.create_task(live.run())
+        if pointer.online is not None:
+            confirm_task = asyncio.create_task(_confirmations(node, pointer))
         async for item in people_sub:
             people = item.msg
             if people.camera_id != cam:
@@ -277,8 +379,9 @@ async def main(node: Node) -> None:
                 _publish_projection(pointer, decoded, projection_pub, s.pointer.projection_quality)
     finally:
         collector.cancel()
-        if workspace_task is not None:
-            workspace_task.cancel()
+        for task in (workspace_task, confirm_task):
+            if task is not None:
+                task.cancel()
 
 
 def _publish_projection(

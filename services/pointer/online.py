@@ -1,0 +1,193 @@
+"""A per-hand table correction learned online from confirmed selections, bounded and forgetting.
+
+Each confirmation (a grasp that succeeded, an operator's "yes", an evaluation's truth) gives a
+pair: where the pointer said the hand pointed and where the object really is, both x, y on the
+table (workplane metres). The pairs fit `[x', y'] = L @ [x, y] + b`, the same kind of map as the
+file correction (correction.py), by exponentially weighted least squares: every new pair scales
+the older ones' weight by the forgetting factor, so a drifting operator (tiring, changing
+stance) is followed. Until `min_affine_pairs` pairs since the last reset the map is a shift
+only; after, the linear part is ridged toward the identity as in `fit_hand`.
+
+Bounds keep one wrong confirmation (a grasp of the wrong bolt) from wrecking the pointer: the
+linear part's stretch and turn are clipped (polar decomposition: a rotation times a symmetric
+stretch whose eigenvalues are clipped to 1 +- max_scale), and the shift at the centre of the
+confirmed points is capped at max_offset_m.
+
+Frames: the pointer applies the file map first and this map after it, so pairs are kept in
+this map's input coordinates (the file-corrected point, or the measured one without a file).
+A confirmation's gesture point is what the pointer published, this map already applied: the
+map in force is inverted to get the input back. That is exact when one map was in force over
+the whole window (an affine map commutes with the window's mean), which holds unless another
+confirmation arrived while the window was being pointed; then it is approximate.
+
+Pure: numpy in, numpy out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from services.pointer.correction import HandCorrection
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class OnlineParams:
+    """The learning and its bounds (`[pointer.online_correction]`)."""
+
+    forgetting: float = 0.95
+    ridge_m2: float = 1e-3
+    min_affine_pairs: int = 6
+    max_offset_m: float = 0.10
+    max_scale: float = 0.15
+    max_rotation_deg: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.forgetting <= 1.0:
+            raise ValueError(f"forgetting {self.forgetting}: give a factor in (0, 1]")
+        if self.min_affine_pairs < 3:
+            raise ValueError(f"min_affine_pairs {self.min_affine_pairs}: an affine map needs 3")
+        if self.ridge_m2 < 0 or self.max_offset_m <= 0:
+            raise ValueError("ridge_m2 must be >= 0 and max_offset_m > 0")
+        if not 0.0 <= self.max_scale < 1.0 or not 0.0 <= self.max_rotation_deg <= 45.0:
+            raise ValueError("max_scale must be in [0, 1) and max_rotation_deg in [0, 45]")
+
+
+def bound_linear(linear: ArrayLike, max_scale: float, max_rotation_deg: float) -> FloatArray:
+    """The nearest map within the bounds: `L = R(theta) @ S` (polar decomposition), theta
+    clipped to +-max_rotation_deg, S's eigenvalues to [1 - max_scale, 1 + max_scale]. A
+    reflection (det < 0) is no correction of pointing: the identity instead."""
+    m = np.asarray(linear, dtype=np.float64).reshape(2, 2)
+    if not np.all(np.isfinite(m)) or np.linalg.det(m) <= 0:
+        return np.eye(2)
+    u, sv, vt = np.linalg.svd(m)
+    rot = u @ vt
+    theta = math.atan2(rot[1, 0], rot[0, 0])
+    limit = math.radians(max_rotation_deg)
+    theta = min(max(theta, -limit), limit)
+    c, s = math.cos(theta), math.sin(theta)
+    stretch = vt.T @ np.diag(np.clip(sv, 1.0 - max_scale, 1.0 + max_scale)) @ vt
+    out: FloatArray = np.array([[c, -s], [s, c]]) @ stretch
+    return out
+
+
+@dataclass
+class HandOnline:
+    """One hand's weighted sums of pairs since its last reset, and the map they give."""
+
+    params: OnlineParams
+    pairs: int = 0
+    _w: float = 0.0
+    _sg: FloatArray = field(default_factory=lambda: np.zeros(2))
+    _st: FloatArray = field(default_factory=lambda: np.zeros(2))
+    _sgg: FloatArray = field(default_factory=lambda: np.zeros((2, 2)))
+    _sgt: FloatArray = field(default_factory=lambda: np.zeros((2, 2)))
+    _map: HandCorrection = field(default_factory=HandCorrection.identity)
+
+    @property
+    def map(self) -> HandCorrection:
+        return self._map
+
+    def reset(self) -> None:
+        self.pairs = 0
+        self._w = 0.0
+        self._sg = np.zeros(2)
+        self._st = np.zeros(2)
+        self._sgg = np.zeros((2, 2))
+        self._sgt = np.zeros((2, 2))
+        self._map = HandCorrection.identity()
+
+    def add(self, measured_xy: ArrayLike, true_xy: ArrayLike) -> HandCorrection:
+        """One pair in this map's input coordinates; the refitted map."""
+        g = np.asarray(measured_xy, dtype=np.float64).reshape(2)
+        t = np.asarray(true_xy, dtype=np.float64).reshape(2)
+        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(t))):
+            raise ValueError("a confirmation pair contains NaN or infinity")
+        lam = self.params.forgetting
+        self._w = lam * self._w + 1.0
+        self._sg = lam * self._sg + g
+        self._st = lam * self._st + t
+        self._sgg = lam * self._sgg + np.outer(g, g)
+        self._sgt = lam * self._sgt + np.outer(g, t)
+        self.pairs += 1
+        self._map = self._fit()
+        return self._map
+
+    def _fit(self) -> HandCorrection:
+        p = self.params
+        w = self._w
+        centre = self._sg / w
+        mean_t = self._st / w
+        linear = np.eye(2)
+        if self.pairs >= p.min_affine_pairs:
+            # Centred on the weighted mean of the measured points, the shift and the linear
+            # part decouple; the ridge pulls the linear part toward the identity only.
+            cxx = self._sgg - w * np.outer(centre, centre)
+            cxy = self._sgt - np.outer(centre, self._st)
+            ridge = p.ridge_m2 * w * np.eye(2)
+            lt = np.linalg.solve(cxx + ridge, cxy + ridge)  # L transposed
+            linear = bound_linear(lt.T, p.max_scale, p.max_rotation_deg)
+        shift = mean_t - centre  # what the map does at the centre of the pairs
+        norm = float(np.linalg.norm(shift))
+        if norm > p.max_offset_m:
+            shift *= p.max_offset_m / norm
+        offset = centre + shift - linear @ centre
+        return HandCorrection(np.hstack([linear, offset[:, None]]))
+
+
+def invert(correction: HandCorrection, xy: ArrayLike) -> FloatArray:
+    """The input point a map sends to `xy` (the bounded maps are always invertible)."""
+    m = correction.matrix
+    p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    out: FloatArray = np.asarray(np.linalg.solve(m[:, :2], (p - m[:, 2]).T).T, np.float64)
+    return out
+
+
+class OnlineCorrection:
+    """Both hands' online maps for one operator: reset when the operator changes."""
+
+    def __init__(self, params: OnlineParams, hands: tuple[str, ...] = ("left", "right")) -> None:
+        self.params = params
+        self.hands = {h: HandOnline(params) for h in hands}
+        self.operator: int | None = None
+
+    def for_hand(self, hand: str) -> HandOnline | None:
+        return self.hands.get(hand)
+
+    def applies(self, hand: str) -> bool:
+        """Whether the hand has learned anything (a map that is not the identity yet)."""
+        h = self.hands.get(hand)
+        return h is not None and h.pairs > 0
+
+    def apply(self, hand: str, xy: ArrayLike) -> FloatArray:
+        h = self.hands.get(hand)
+        p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        return p if h is None else h.map.apply(p)
+
+    def confirm(self, hand: str, published_xy: ArrayLike, true_xy: ArrayLike) -> HandCorrection:
+        """Learn from a confirmed point as published (this map applied): invert the map in
+        force, then add the pair."""
+        h = self.hands[hand]
+        measured = invert(h.map, published_xy)[0]
+        return h.add(measured, true_xy)
+
+    def reset(self, hand: str | None = None) -> None:
+        for name, h in self.hands.items():
+            if hand is None or name == hand:
+                h.reset()
+
+    def observe_operator(self, track_id: int | None) -> bool:
+        """The chosen operator's track this frame; True when it changed and the maps reset. No
+        track (no one in view, a backend without tracking) keeps what was learned."""
+        if track_id is None or track_id == self.operator:
+            return False
+        changed = self.operator is not None
+        self.operator = track_id
+        if changed:
+            self.reset()
+        return changed
