@@ -49,6 +49,18 @@ def register(p: argparse.ArgumentParser) -> None:
         help="write the per-hand table correction fitted on this run (pointer.correction_file)",
     )
     e.add_argument(
+        "--online-correction",
+        action="store_true",
+        help="sim: confirm each target's deixis window with its truth, the pointer learning "
+        "online (pointer.online_correction); reports the error before/after the 20th",
+    )
+    e.add_argument(
+        "--rounds",
+        type=int,
+        default=None,
+        help="sim: passes over the targets per hand (default 1; 3 with --online-correction)",
+    )
+    e.add_argument(
         "--scenarios",
         type=int,
         default=None,

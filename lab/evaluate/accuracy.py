@@ -15,7 +15,7 @@ No I/O here: the command (accuracy_cmd.py) and the live prompts (live.py) feed m
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -107,15 +107,25 @@ class Gesture:
     side: Hand
 
 
-def plan(targets: Sequence[str], roles: Sequence[HandRole], dominant: Hand) -> list[Gesture]:
-    """Every target with the dominant hand, then every target with the other one."""
+def plan(
+    targets: Sequence[str], roles: Sequence[HandRole], dominant: Hand, rounds: int = 1
+) -> list[Gesture]:
+    """Every target with the dominant hand, then every target with the other one; `rounds`
+    times over per hand (a session long enough for the online correction to learn)."""
     out: list[Gesture] = []
     for role in ROLES:
         if role not in roles:
             continue
-        for target in targets:
-            out.append(Gesture(len(out), target, role, side_of(role, dominant)))
+        for _ in range(rounds):
+            for target in targets:
+                out.append(Gesture(len(out), target, role, side_of(role, dominant)))
     return out
+
+
+def check_rounds(rounds: int) -> int:
+    if not 1 <= rounds <= 20:
+        raise ProtocolError(f"--rounds {rounds}: give 1..20 passes over the targets per hand")
+    return rounds
 
 
 def script_steps(gestures: Sequence[Gesture], hold_s: float) -> list[dict[str, Any]]:
@@ -252,6 +262,10 @@ class SimSampler:
         """Every gesture has N samples of every mode."""
         return all(self.count(m, g.index) >= self.n for g in self.gestures for m in self.modes)
 
+    def window(self, mode: str, index: int) -> list[Sample]:
+        """A gesture's first N samples of a mode (what a selection's window would rest on)."""
+        return first_n(self._got.get((mode, index), ()), self.n)
+
     def samples(self) -> dict[SampleKey, list[Sample]]:
         return {
             (m, g.index): first_n(self._got.get((m, g.index), ()), self.n)
@@ -304,11 +318,16 @@ def results(
                 "side": mine[0].side,
             }
             per_target[mode][role] = {}
-            for g in mine:
-                got = list(samples.get((mode, g.index), ()))
+            for g in mine:  # a target pointed in several rounds: all its gestures pooled
+                got = [
+                    s
+                    for h in mine
+                    if h.target == g.target
+                    for s in samples.get((mode, h.index), ())
+                ]
                 per_target[mode][role][g.target] = {
                     **_stats_json(got),
-                    "expected_samples": n,
+                    "expected_samples": n * sum(1 for h in mine if h.target == g.target),
                     "truth_camera_m": _mean_vec([s.truth_camera for s in got]),
                     "truth_workplane_m": _mean_vec([s.truth_workplane for s in got]),
                     "mean_point_camera_m": _mean_vec([s.point_camera for s in got]),
@@ -320,6 +339,71 @@ def results(
         out[f"ratio_{role}"] = ratio(own, ref)
     out["targets"] = per_target
     out["complete"] = all(len(samples.get((m, g.index), ())) >= n for m in modes for g in gestures)
+    return out
+
+
+#: The report's split of an online-correction session: before and after this many confirmations.
+ONLINE_SPLIT = 20
+
+
+def window_mean(samples: Sequence[Sample]) -> tuple[Vec, Vec] | None:
+    """A gesture's window as a confirmation carries it: (mean point, truth), workplane x, y."""
+    pts = [s.point_workplane for s in samples if s.point_workplane is not None]
+    truths = [s.truth_workplane for s in samples if s.truth_workplane is not None]
+    if not pts or not truths:
+        return None
+    return np.mean(np.stack(pts), axis=0)[:2], np.mean(np.stack(truths), axis=0)[:2]
+
+
+def online_summary(
+    gestures: Sequence[Gesture],
+    samples: Mapping[SampleKey, Sequence[Sample]],
+    confirmed: Collection[int],
+    split: int = ONLINE_SPLIT,
+) -> dict[str, Any]:
+    """Per hand role, deixis mode, in the order pointed: each gesture's error and how many
+    confirmations of its hand the pointer had been sent before it (a hand's gestures come one
+    after another, each confirmed at the end of its window); the mean error of the gestures
+    before vs. after the `split`-th confirmation. `confirmed`: the gestures confirmed."""
+    out: dict[str, Any] = {"split": split}
+    for role in ROLES:
+        mine = [g for g in gestures if g.role == role]
+        if not mine:
+            continue
+        sequence = []
+        sent = 0
+        for g in mine:
+            got = list(samples.get(("deixis", g.index), ()))
+            st = _stats_json(got)
+            wm = window_mean(got)
+            sequence.append(
+                {
+                    "index": g.index,
+                    "target": g.target,
+                    "confirmations_before": sent,
+                    "samples": st["samples"],
+                    "mean_error_m": st["mean_error_m"],
+                    "workplane_mean_error_m": st["workplane_mean_error_m"],
+                    "window_miss_m": None if wm is None else float(np.linalg.norm(wm[0] - wm[1])),
+                }
+            )
+            sent += g.index in confirmed
+
+        def mean_of(rows: list[dict[str, Any]]) -> float | None:
+            vals = [r["mean_error_m"] for r in rows if r["mean_error_m"] is not None]
+            return float(np.mean(vals)) if vals else None
+
+        before = [r for r in sequence if r["confirmations_before"] < split]
+        after = [r for r in sequence if r["confirmations_before"] >= split]
+        out[role] = {
+            "side": mine[0].side,
+            "confirmations": sum(1 for g in mine if g.index in confirmed),
+            "mean_error_before_m": mean_of(before),
+            "mean_error_after_m": mean_of(after),
+            "gestures_before": len(before),
+            "gestures_after": len(after),
+            "sequence": sequence,
+        }
     return out
 
 

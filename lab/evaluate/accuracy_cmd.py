@@ -28,14 +28,17 @@ from lab.evaluate.accuracy import (
     Sample,
     SampleKey,
     SimSampler,
+    check_rounds,
     check_samples,
     markdown,
+    online_summary,
     parse_hands,
     parse_targets,
     plan,
     relevant_settings,
     results,
     script_steps,
+    window_mean,
 )
 from lab.evaluate.cell import MODES, EvalCell, point_keys, pump_points
 from lab.evaluate.correction_analysis import corrected_loo, fit_correction
@@ -45,6 +48,8 @@ from lab.evaluate.rays import rays_summary
 from lab.evaluate.report import dumps, out_dir, write_json, write_markdown
 from lab.evaluate.toml_literal import override
 from schemas import keys
+from schemas.base import WORKPLANE_FRAME, Point3
+from schemas.pointer import PointingConfirmation
 from schemas.sim import SimTruth
 from schemas.status import ServiceStatus
 from services.pointer.correction import CorrectionError
@@ -62,6 +67,9 @@ FIRST_TRUTH_S = 45.0
 #: After the script's last frame: points still in flight through pose and pointer.
 TAIL_S = 3.0
 POLL_S = 0.25
+#: --online-correction: a gesture that ended short of N points is confirmed on what it got once
+#: the next one has begun, if it got this many (a selection rests on a window of a few points).
+MIN_CONFIRM_SAMPLES = 3
 PROGRESS_S = 10.0
 
 
@@ -75,6 +83,8 @@ class Options:
     timeout_s: float
     out: Path | None
     hold_s: float | None = None
+    rounds: int = 1
+    online: bool = False
 
 
 @dataclass
@@ -124,7 +134,20 @@ def options(settings: Settings, args: argparse.Namespace) -> Options:
         raise ProtocolError(f"--hold {args.hold}: give seconds in 0..60")
     if hold_s is not None and source != "sim":
         raise ProtocolError("--hold: the simulated operator's hold; live collection waits for N")
-    return Options(source, samples, targets, roles, dominant, timeout_s, out, hold_s)
+    online = bool(getattr(args, "online_correction", False))
+    if online and source != "sim":
+        raise ProtocolError("--online-correction: sim only (live, confirm picks by grasp or yes)")
+    if online and "evaluation" not in settings.pointer.online_correction.sources:
+        raise ProtocolError(
+            "--online-correction: add evaluation to pointer.online_correction.sources"
+        )
+    raw_rounds = getattr(args, "rounds", None)
+    rounds = check_rounds(int(raw_rounds) if raw_rounds is not None else 3 if online else 1)
+    if rounds > 1 and source != "sim":
+        raise ProtocolError("--rounds: sim only (the live prompts go over the targets once)")
+    return Options(
+        source, samples, targets, roles, dominant, timeout_s, out, hold_s, rounds, online
+    )
 
 
 # --- running the cell ---------------------------------------------------------------------------
@@ -183,13 +206,45 @@ async def start_camera(cell: EvalCell, node: Node, stop: asyncio.Event) -> None:
 
 
 async def _collect_sim(
-    cell: EvalCell, node: Node, gestures: list[Gesture], opts: Options, stop: asyncio.Event
+    cell: EvalCell,
+    node: Node,
+    gestures: list[Gesture],
+    opts: Options,
+    stop: asyncio.Event,
+    confirmed: set[int],
 ) -> tuple[SimSampler, bool]:
-    """Run the scripted session; (sampler, interrupted). Deadline from the script's length."""
+    """Run the scripted session; (sampler, interrupted). Deadline from the script's length.
+    With --online-correction each gesture's deixis window is confirmed once it is full (its
+    index goes into `confirmed`)."""
     from services.sim.operator import OperatorModel
 
     s = cell.settings
     sampler = SimSampler(gestures, opts.samples, MODES)
+    confirm_pub = (
+        node.publisher(keys.pointer_confirm(s.cell, s.camera.id), block=True)
+        if opts.online
+        else None
+    )
+
+    def confirm(g: Gesture) -> None:
+        """The deixis window of a held target, confirmed with its truth (source evaluation)."""
+        assert confirm_pub is not None
+        pair = window_mean(sampler.window("deixis", g.index))
+        if pair is None:
+            return
+        (gx, gy), (tx, ty) = pair
+        confirm_pub.put(
+            PointingConfirmation(
+                camera_id=s.camera.id,
+                hand=g.side,
+                gesture_point=Point3(frame=WORKPLANE_FRAME, x=float(gx), y=float(gy), z=0.0),
+                target=Point3(frame=WORKPLANE_FRAME, x=float(tx), y=float(ty), z=0.0),
+                source="evaluation",
+                task_id=f"accuracy-{g.index}",
+                stamp=time.time(),
+            )
+        )
+        confirmed.add(g.index)
 
     async def truths() -> None:
         key = keys.sim_truth(s.cell, s.camera.id)
@@ -218,7 +273,15 @@ async def _collect_sim(
             dead = cell.crashed()
             if dead:
                 raise EvaluationError(f"{', '.join(dead)} exited early (its output is above)")
+            begun = max((g.index for g in gestures if sampler.count("deixis", g.index)), default=-1)
             for g in gestures:
+                got = sampler.count("deixis", g.index)
+                if (
+                    confirm_pub is not None
+                    and g.index not in confirmed
+                    and (got >= opts.samples or (got >= MIN_CONFIRM_SAMPLES and begun > g.index))
+                ):
+                    confirm(g)
                 if g.index not in reported and all(
                     sampler.count(m, g.index) >= opts.samples for m in MODES
                 ):
@@ -261,13 +324,16 @@ async def _run(opts: Options, args: argparse.Namespace, settings: Settings) -> O
         loop.add_signal_handler(sig, stop.set)
     warnings: list[str] = []
     extra: dict[str, Any] = {}
+    confirmed: set[int] = set()
     if opts.source == "sim":
-        gestures = plan(opts.targets, opts.roles, opts.dominant)
+        gestures = plan(opts.targets, opts.roles, opts.dominant, opts.rounds)
         hold = opts.hold_s or hold_seconds(opts.samples, pipeline_rate_hz(settings))
         protocol = [
             override("sim.script.steps", script_steps(gestures, hold)),
             override("sim.script.loop", False),
         ]
+        if opts.online:
+            protocol.append(override("pointer.online_correction.enabled", True))
         extra["hold_s"] = hold
     else:
         gestures = plan(opts.targets, opts.roles, opts.dominant)
@@ -278,8 +344,10 @@ async def _run(opts: Options, args: argparse.Namespace, settings: Settings) -> O
     try:
         node = await cell.start()
         if opts.source == "sim":
-            sampler, interrupted = await _collect_sim(cell, node, gestures, opts, stop)
+            sampler, interrupted = await _collect_sim(cell, node, gestures, opts, stop, confirmed)
             samples = sampler.samples()
+            if opts.online:
+                extra["online_correction"] = online_summary(gestures, samples, confirmed)
             extra["messages"] = {
                 "truths": sampler.truths,
                 "points": sampler.points,
@@ -336,6 +404,7 @@ def summary_of(opts: Options, outcome: Outcome, wall_s: float) -> dict[str, Any]
         "source": opts.source,
         "seed": s.sim.seed if s.camera.source == "synthetic" else None,
         "samples_per_target": opts.samples,
+        "rounds": opts.rounds,
         "targets_evaluated": opts.targets,
         "hands": {g.role: g.side for g in outcome.gestures},
         "complete": body["complete"],
@@ -419,6 +488,16 @@ def human(summary: dict[str, Any]) -> str:
         if fixed is not None:
             parts.append(f"deixis corrected (leave-one-target-out) {fixed * 100:.2f} cm")
         lines.append(f"{role} ({summary['hands'][role]}): " + ", ".join(parts))
+        online = summary.get("online_correction", {}).get(role)
+        if online is not None:
+            split = summary["online_correction"]["split"]
+            b, a = online["mean_error_before_m"], online["mean_error_after_m"]
+            lines.append(
+                f"  online correction, {online['confirmations']} confirmations: deixis "
+                f"{'-' if b is None else f'{b * 100:.2f} cm'} before the {split}th, "
+                f"{'-' if a is None else f'{a * 100:.2f} cm'} after "
+                f"({online['gestures_before']} / {online['gestures_after']} gestures)"
+            )
     return "\n".join(lines)
 
 

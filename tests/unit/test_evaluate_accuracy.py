@@ -359,3 +359,55 @@ def test_live_prompt_stops_when_the_other_mode_never_comes() -> None:
         p.feed(_point(seq))
     assert _stage(p) is Stage.LOWER
     assert p.counts() == {"deixis": 4, "reference": 0}
+
+
+# --- the online-correction session --------------------------------------------------------------
+
+
+def test_rounds_repeat_the_targets_per_hand_and_pool_per_target() -> None:
+    from lab.evaluate.accuracy import check_rounds
+
+    gestures = plan(["T1", "T2"], ["dominant", "non_dominant"], "right", rounds=3)
+    assert [(g.target, g.role) for g in gestures[:6]] == [
+        ("T1", "dominant"),
+        ("T2", "dominant"),
+    ] * 3
+    assert [g.index for g in gestures] == list(range(12)) and gestures[6].side == "left"
+    with pytest.raises(ProtocolError, match="--rounds"):
+        check_rounds(0)
+    truth = np.zeros(3)
+    samples = {
+        (m, g.index): [Sample(0, np.array([0.01 * (g.index + 1), 0, 0]), truth, None, None)]
+        for m in MODES
+        for g in gestures
+    }
+    out = results(gestures, samples, 1, MODES)
+    t1 = out["targets"]["deixis"]["dominant"]["T1"]  # gestures 0, 2, 4: 1, 3, 5 cm
+    assert t1["samples"] == 3 and t1["expected_samples"] == 3
+    assert t1["mean_error_m"] == pytest.approx(0.03)
+
+
+def test_online_summary_splits_a_hands_gestures_at_the_nth_confirmation() -> None:
+    from lab.evaluate.accuracy import online_summary, window_mean
+
+    gestures = plan(["T1", "T2"], ["dominant", "non_dominant"], "right", rounds=3)
+    truth = np.array([0.2, 0.3, 0.0])
+    samples = {}
+    for g in gestures:  # the miss shrinks along each hand's session: 6, 5, 4, ... cm
+        miss = 0.01 * (6 - (g.index % 6))
+        pts = [truth + np.array([miss, 0.0, 0.0]), truth + np.array([miss, 0.002, 0.0])]
+        samples[("deixis", g.index)] = [Sample(i, p, truth, p, truth) for i, p in enumerate(pts)]
+    mean_point, mean_truth = window_mean(samples[("deixis", 0)])  # type: ignore[misc]
+    assert mean_point == pytest.approx([0.26, 0.301]) and mean_truth == pytest.approx([0.2, 0.3])
+    confirmed = {g.index for g in gestures if g.index != 7}  # one left-hand window went short
+    out = online_summary(gestures, samples, confirmed, split=2)
+    dom = out["dominant"]
+    assert out["split"] == 2 and dom["confirmations"] == 6 and dom["side"] == "right"
+    assert [r["confirmations_before"] for r in dom["sequence"]] == [0, 1, 2, 3, 4, 5]
+    assert dom["gestures_before"] == 2 and dom["gestures_after"] == 4
+    assert dom["mean_error_before_m"] == pytest.approx(np.mean([0.06, 0.05]), abs=2e-4)
+    assert dom["mean_error_after_m"] == pytest.approx(np.mean([0.04, 0.03, 0.02, 0.01]), abs=2e-4)
+    assert dom["sequence"][0]["window_miss_m"] == pytest.approx(np.hypot(0.06, 0.001))
+    nd = out["non_dominant"]
+    assert [r["confirmations_before"] for r in nd["sequence"]] == [0, 1, 1, 2, 3, 4]
+    assert nd["confirmations"] == 5 and nd["gestures_after"] == 3
