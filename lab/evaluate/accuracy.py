@@ -355,6 +355,18 @@ def window_mean(samples: Sequence[Sample]) -> tuple[Vec, Vec] | None:
     return np.mean(np.stack(pts), axis=0)[:2], np.mean(np.stack(truths), axis=0)[:2]
 
 
+def uncorrected_error(samples: Sequence[Sample]) -> float | None:
+    """Mean distance of the deixis points' own unsmoothed hits (`raw_point`: before smoothing
+    and before any table correction) to the truth, camera frame: what the same frames would
+    have missed without the corrections."""
+    errs = [
+        float(np.linalg.norm(s.rays.raw_point - s.truth_camera))
+        for s in samples
+        if s.rays is not None and s.rays.raw_point is not None
+    ]
+    return float(np.mean(errs)) if errs else None
+
+
 def online_summary(
     gestures: Sequence[Gesture],
     samples: Mapping[SampleKey, Sequence[Sample]],
@@ -364,7 +376,8 @@ def online_summary(
     """Per hand role, deixis mode, in the order pointed: each gesture's error and how many
     confirmations of its hand the pointer had been sent before it (a hand's gestures come one
     after another, each confirmed at the end of its window); the mean error of the gestures
-    before vs. after the `split`-th confirmation. `confirmed`: the gestures confirmed."""
+    before vs. after the `split`-th confirmation, and beside each the same frames' uncorrected
+    error (`uncorrected_error`). `confirmed`: the gestures confirmed."""
     out: dict[str, Any] = {"split": split}
     for role in ROLES:
         mine = [g for g in gestures if g.role == role]
@@ -384,13 +397,14 @@ def online_summary(
                     "samples": st["samples"],
                     "mean_error_m": st["mean_error_m"],
                     "workplane_mean_error_m": st["workplane_mean_error_m"],
+                    "uncorrected_error_m": uncorrected_error(got),
                     "window_miss_m": None if wm is None else float(np.linalg.norm(wm[0] - wm[1])),
                 }
             )
             sent += g.index in confirmed
 
-        def mean_of(rows: list[dict[str, Any]]) -> float | None:
-            vals = [r["mean_error_m"] for r in rows if r["mean_error_m"] is not None]
+        def mean_of(rows: list[dict[str, Any]], key: str = "mean_error_m") -> float | None:
+            vals = [r[key] for r in rows if r[key] is not None]
             return float(np.mean(vals)) if vals else None
 
         before = [r for r in sequence if r["confirmations_before"] < split]
@@ -400,6 +414,8 @@ def online_summary(
             "confirmations": sum(1 for g in mine if g.index in confirmed),
             "mean_error_before_m": mean_of(before),
             "mean_error_after_m": mean_of(after),
+            "uncorrected_error_before_m": mean_of(before, "uncorrected_error_m"),
+            "uncorrected_error_after_m": mean_of(after, "uncorrected_error_m"),
             "gestures_before": len(before),
             "gestures_after": len(after),
             "sequence": sequence,
@@ -551,6 +567,32 @@ def markdown(summary: Mapping[str, Any], modes: Sequence[str]) -> str:
                 ]
             )
         header = ["hand", "n", "mean", "median", "p95", "reference mean", "ratio to reference"]
+        lines += [md_table(header, rows), ""]
+    online = summary.get("online_correction")
+    if online:
+        split = online["split"]
+        lines += [
+            "## deixis with the online correction",
+            "",
+            f"Each target's deixis window confirmed with its truth after its hold; the pointer "
+            f"learned per hand as it went. Mean error (cm) of the gestures pointed before the "
+            f"{split}th confirmation of their hand and after it; beside it the same frames' "
+            "unsmoothed hits without any correction.",
+            "",
+        ]
+        header = ["hand", "confirmations", "before", "after", "uncorrected before", "after"]
+        rows = [
+            [
+                f"{role} ({online[role]['side']})",
+                online[role]["confirmations"],
+                _cm(online[role]["mean_error_before_m"]),
+                _cm(online[role]["mean_error_after_m"]),
+                _cm(online[role]["uncorrected_error_before_m"]),
+                _cm(online[role]["uncorrected_error_after_m"]),
+            ]
+            for role in roles
+            if role in online
+        ]
         lines += [md_table(header, rows), ""]
     if summary.get("rays"):
         from lab.evaluate.rays import rays_markdown

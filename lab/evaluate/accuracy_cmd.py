@@ -471,6 +471,10 @@ def write_samples_csv(path: Path, outcome: Outcome) -> Path:
     return path
 
 
+def _cm_text(value: float | None) -> str:
+    return "-" if value is None else f"{value * 100:.2f} cm"
+
+
 def human(summary: dict[str, Any]) -> str:
     lines = []
     for role in ("dominant", "non_dominant"):
@@ -492,11 +496,12 @@ def human(summary: dict[str, Any]) -> str:
         if online is not None:
             split = summary["online_correction"]["split"]
             b, a = online["mean_error_before_m"], online["mean_error_after_m"]
+            ub, ua = online["uncorrected_error_before_m"], online["uncorrected_error_after_m"]
             lines.append(
                 f"  online correction, {online['confirmations']} confirmations: deixis "
-                f"{'-' if b is None else f'{b * 100:.2f} cm'} before the {split}th, "
-                f"{'-' if a is None else f'{a * 100:.2f} cm'} after "
-                f"({online['gestures_before']} / {online['gestures_after']} gestures)"
+                f"{_cm_text(b)} before the {split}th, {_cm_text(a)} after "
+                f"({online['gestures_before']} / {online['gestures_after']} gestures; the same "
+                f"frames uncorrected and unsmoothed {_cm_text(ub)} / {_cm_text(ua)})"
             )
     return "\n".join(lines)
 

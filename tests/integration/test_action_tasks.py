@@ -28,6 +28,7 @@ from schemas.action import (
     TaskResult,
 )
 from schemas.codec import decode
+from schemas.pointer import PointingConfirmation
 from schemas.status import ServiceStatus
 from services.runtime.actions import ActionClient
 from services.runtime.node import Node
@@ -83,7 +84,14 @@ def cell(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cell]:
         "gesture": _start(
             net, logs, "gesture", "snap", "--set", 'snap.strategies=["gesture-pick"]'
         ),
-        "orchestrator": _start(net, logs, "orchestrator", "orchestrator"),
+        "orchestrator": _start(
+            net,
+            logs,
+            "orchestrator",
+            "orchestrator",
+            "--set",
+            "pointer.online_correction.enabled=true",  # it confirms gesture picks
+        ),
     }
     try:
         yield Cell(net, procs)
@@ -181,6 +189,36 @@ def test_race_won_by_gesture_and_speech_is_canceled(cell: Cell) -> None:
                 for states in feed.record.states("speech-object").values()
             )
         )
+
+    run(cell, body)
+
+
+def test_a_commanded_gesture_pick_confirms_the_pointing_for_the_online_correction(
+    cell: Cell,
+) -> None:
+    async def body(feed: FakeCell, client: ActionClient[TaskResult, TaskFeedback]) -> None:
+        got: list[PointingConfirmation] = []
+        sub = feed.node.subscribe(keys.pointer_confirm(CELL, "cam0"), PointingConfirmation)
+
+        async def collect() -> None:
+            async for item in sub:
+                got.append(item.msg)
+
+        task = asyncio.create_task(collect())
+        await asyncio.sleep(0.3)
+        feed.aim = (0.48, 0.22)
+        g = await client.send_goal(TaskGoal(task="pick", timeout_s=20))
+        await g.wait(15)
+        assert g.status is GoalState.SUCCEEDED, g.reason
+        assert g.result is not None and g.result.strategy == "gesture-pick"
+        try:
+            assert await until(lambda: any(c.task_id == g.goal_id for c in got))
+        finally:
+            task.cancel()
+        c = next(c for c in got if c.task_id == g.goal_id)
+        assert c.source == "grasp" and c.camera_id == "cam0"
+        assert (c.target.x, c.target.y) == pytest.approx((0.49, 0.215), abs=0.01)  # bolt_s2
+        assert abs(c.gesture_point.x - 0.48) < 0.02 and abs(c.gesture_point.y - 0.22) < 0.02
 
     run(cell, body)
 

@@ -388,7 +388,7 @@ def test_rounds_repeat_the_targets_per_hand_and_pool_per_target() -> None:
 
 
 def test_online_summary_splits_a_hands_gestures_at_the_nth_confirmation() -> None:
-    from lab.evaluate.accuracy import online_summary, window_mean
+    from lab.evaluate.accuracy import RayPoints, markdown, online_summary, window_mean
 
     gestures = plan(["T1", "T2"], ["dominant", "non_dominant"], "right", rounds=3)
     truth = np.array([0.2, 0.3, 0.0])
@@ -396,7 +396,10 @@ def test_online_summary_splits_a_hands_gestures_at_the_nth_confirmation() -> Non
     for g in gestures:  # the miss shrinks along each hand's session: 6, 5, 4, ... cm
         miss = 0.01 * (6 - (g.index % 6))
         pts = [truth + np.array([miss, 0.0, 0.0]), truth + np.array([miss, 0.002, 0.0])]
-        samples[("deixis", g.index)] = [Sample(i, p, truth, p, truth) for i, p in enumerate(pts)]
+        raw = RayPoints(raw_point=truth + np.array([0.07, 0.0, 0.0]))  # 7 cm uncorrected
+        samples[("deixis", g.index)] = [
+            Sample(i, p, truth, p, truth, raw) for i, p in enumerate(pts)
+        ]
     mean_point, mean_truth = window_mean(samples[("deixis", 0)])  # type: ignore[misc]
     assert mean_point == pytest.approx([0.26, 0.301]) and mean_truth == pytest.approx([0.2, 0.3])
     confirmed = {g.index for g in gestures if g.index != 7}  # one left-hand window went short
@@ -411,3 +414,10 @@ def test_online_summary_splits_a_hands_gestures_at_the_nth_confirmation() -> Non
     nd = out["non_dominant"]
     assert [r["confirmations_before"] for r in nd["sequence"]] == [0, 1, 1, 2, 3, 4]
     assert nd["confirmations"] == 5 and nd["gestures_after"] == 3
+    assert dom["sequence"][3]["uncorrected_error_m"] == pytest.approx(0.07)
+    assert dom["uncorrected_error_after_m"] == pytest.approx(0.07)
+    base = results(
+        gestures, {**samples, **{("reference", k): v for (_, k), v in samples.items()}}, 2, MODES
+    )
+    text = markdown({**base, "online_correction": out}, MODES)
+    assert "## deixis with the online correction" in text and "| dominant (right) | 6 |" in text
