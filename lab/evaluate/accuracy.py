@@ -452,6 +452,7 @@ def relevant_settings(settings: Settings, source: str) -> dict[str, Any]:
                 "max_misses",
                 "reference",
                 "operator",
+                "online_correction",
             }
         ),
     }

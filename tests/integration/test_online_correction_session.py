@@ -70,4 +70,5 @@ def test_the_error_falls_over_a_session_of_20_confirmed_picks(net: Net) -> None:
     if start["confirmations_before"] == 0:
         assert start["mean_error_m"] > 0.7 * start["uncorrected_error_m"], start
     assert summary["settings"]["pointer"]["modes"] == ["deixis", "reference"]
+    assert summary["settings"]["pointer"]["online_correction"]["enabled"] is True
     assert summary["services_clean"] is True
