@@ -275,11 +275,11 @@ async def _collect_sim(
                 raise EvaluationError(f"{', '.join(dead)} exited early (its output is above)")
             begun = max((g.index for g in gestures if sampler.count("deixis", g.index)), default=-1)
             for g in gestures:
-                got = sampler.count("deixis", g.index)
+                held = sampler.count("deixis", g.index)
                 if (
                     confirm_pub is not None
                     and g.index not in confirmed
-                    and (got >= opts.samples or (got >= MIN_CONFIRM_SAMPLES and begun > g.index))
+                    and (held >= opts.samples or (held >= MIN_CONFIRM_SAMPLES and begun > g.index))
                 ):
                     confirm(g)
                 if g.index not in reported and all(
