@@ -1,7 +1,8 @@
 """The `[snap]` section of a cell file: hosted strategies, stability, objects, areas, vocabulary.
 
-Defaults are the reference's: the last 15 pointed points all within 5 cm of their mean,
-detections stale after 1 s, same-id detections within 3 cm merged.
+Gesture selections decide on a posterior over candidates by default (`decision`,
+`[snap.posterior]`); `decision = "window"` is the reference's rule: the last 15 pointed points
+all within 5 cm of their mean. Detections stale after 1 s, same-id detections within 3 cm merged.
 """
 
 from __future__ import annotations
@@ -75,6 +76,72 @@ class VocabularyEntry(Section):
         return self.name or self.words[0]
 
 
+class PosteriorSettings(Section):
+    """`[snap.posterior]`: the probabilistic snap's sequential test (snap.decision = "posterior").
+
+    Each default says why it is what it is; the rule itself is in services/snap/posterior.py.
+    """
+
+    threshold: float = Field(
+        default=0.95,
+        gt=0.5,
+        lt=1.0,
+        description="decide once the best candidate's posterior reaches this: 0.95 means at most "
+        "1 in 20 decisions on a calibrated posterior is wrong, about the window rule's rate on "
+        "clear layouts; above 0.5 so only one candidate can pass",
+    )
+    ambiguity_floor: float = Field(
+        default=0.25,
+        gt=0.0,
+        le=0.5,
+        description="a runner-up at or above this posterior is ambiguous: odds of 3:1 or closer "
+        "do not separate two targets; at most 0.5 (two candidates can both reach it)",
+    )
+    min_samples: int = Field(
+        default=6,
+        ge=2,
+        description="still points before any decision: one pointer moving-average window (5) "
+        "plus one, so a decision never rests on the smoothing filter's transient alone",
+    )
+    deadline_s: float = Field(
+        default=0.8,
+        gt=0.0,
+        description="still this long without passing the threshold: take the best candidate; "
+        "longer than the window rule's 15 points at 30 fps (0.5 s), so an unclear gesture waits "
+        "for more evidence than the rule had, and inside the protocols' holds (1.2 s)",
+    )
+    still_radius_m: float = Field(
+        default=0.02,
+        gt=0.0,
+        description="every point of the still run lies within this of the run's mean: 4x the "
+        "few-millimetre tremor and jitter of a held point, below the settling miss (4 cm) so a "
+        "hand still homing in does not count as still",
+    )
+    object_sigma_m: float = Field(
+        default=0.003,
+        ge=0.0,
+        description="an object's position noise per axis: the simulated detector's 2 mm with "
+        "margin for a real one",
+    )
+    fallback_bias_sigma_m: float = Field(
+        default=0.0175,
+        gt=0.0,
+        description="the pointing model's systematic error (isotropic sigma) when points carry "
+        "no bias_sigma_m: deixis's 2.2 cm mean radial error on the default scenario is "
+        "sigma * sqrt(pi/2), so sigma = 1.75 cm",
+    )
+
+    @model_validator(mode="after")
+    def _floor_above_rest(self) -> PosteriorSettings:
+        if self.ambiguity_floor <= 1.0 - self.threshold:
+            raise ValueError(
+                f"ambiguity_floor {self.ambiguity_floor:g} must be above 1 - threshold "
+                f"({1.0 - self.threshold:g}), or a decided selection could be ambiguous: "
+                "raise ambiguity_floor or the threshold"
+            )
+        return self
+
+
 def _both_hands() -> list[Hand]:
     return list(BOTH_HANDS)
 
@@ -130,6 +197,12 @@ class SnapSettings(PluginSection):
         default=None,
         description="serve under snap/{variant}/{strategy}, so a second instance can share a cell",
     )
+    decision: Literal["posterior", "window"] = Field(
+        default="posterior",
+        description="gesture-pick/place: decide on the posterior over candidates per point "
+        "([snap.posterior]); window: the reference's fixed rule (N points within radius_m)",
+    )
+    posterior: PosteriorSettings = Field(default_factory=PosteriorSettings)
     window: int = Field(default=15, ge=2, description="N: pointed points a selection needs")
     radius_m: float = Field(default=0.05, gt=0, description="all N within this of their mean")
     max_age_s: float = Field(default=0.3, gt=0, description="the newest point must be this fresh")

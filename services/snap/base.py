@@ -21,12 +21,18 @@ from settings.snap import SnapSettings
 
 @dataclass(frozen=True, slots=True)
 class PointSample:
-    """One valid pointed point of one hand, workplane frame, stamped with its frame's time."""
+    """One valid pointed point of one hand, workplane frame, stamped with its frame's time.
+
+    `cov` is the point's workplane covariance (xx, xy, yy; m²) and `bias_sigma_m` the systematic
+    part included in it, as the pointer sent them (PointedPoint 3); None when it sent none.
+    """
 
     stamp: float
     x: float
     y: float
     z: float = 0.0
+    cov: tuple[float, float, float] | None = None
+    bias_sigma_m: float | None = None
 
 
 @dataclass(frozen=True, slots=True)

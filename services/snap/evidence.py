@@ -24,7 +24,9 @@ class PointHistory:
         ring = self._hands.setdefault(msg.hand, deque())
         if ring and msg.frame_stamp < ring[-1].stamp:
             return False  # out of order: the window must be in time order
-        ring.append(PointSample(msg.frame_stamp, p.x, p.y, p.z))
+        c = msg.covariance
+        cov = None if c is None else (c.xx, c.xy, c.yy)
+        ring.append(PointSample(msg.frame_stamp, p.x, p.y, p.z, cov, msg.bias_sigma_m))
         while ring and ring[-1].stamp - ring[0].stamp > self.keep_s:
             ring.popleft()
         return True

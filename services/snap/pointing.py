@@ -19,7 +19,7 @@ class Pointing:
     text: str
 
 
-def _contiguous_tail(samples: Sequence[PointSample], max_gap_s: float) -> Sequence[PointSample]:
+def contiguous_tail(samples: Sequence[PointSample], max_gap_s: float) -> Sequence[PointSample]:
     """The newest run of samples with no gap longer than `max_gap_s`."""
     start = len(samples) - 1
     while start > 0 and samples[start].stamp - samples[start - 1].stamp <= max_gap_s:
@@ -40,7 +40,7 @@ def best_pointing(
         if age > max_age_s:
             p = Pointing(hand, Stability(False, 0, n), newest, f"no pointing for {age:.1f} s")
         else:
-            tail = _contiguous_tail(samples, max_gap_s)
+            tail = contiguous_tail(samples, max_gap_s)
             st = check([(s.x, s.y) for s in tail], n, radius_m)
             p = Pointing(hand, st, newest, st.describe())
         if best is None or _better(p, best):

@@ -13,7 +13,8 @@ from services.snap.speech_object import SpeechObject
 from settings.snap import SnapSettings
 
 NOW = 1000.0
-S = SnapSettings()
+# These cases are the reference's fixed window rule; the posterior is tested in test_snap_posterior.py.
+S = SnapSettings(decision="window")
 OBJECTS = [
     TargetObject("bolt_s1", "small bolt", "small_bolt", 0.31, 0.215),
     TargetObject("bolt_s2", "small bolt", "small_bolt", 0.49, 0.215),
