@@ -12,6 +12,16 @@ from settings import Settings
 SETTINGS_ON_SUBCOMMANDS = True
 
 
+def _decision_arg(e: argparse.ArgumentParser) -> None:
+    e.add_argument(
+        "--decision",
+        choices=["posterior", "window"],
+        default=None,
+        help="how deixis's snap decides (snap.decision; default the cell's); the reference's "
+        "always uses the window rule",
+    )
+
+
 def register(p: argparse.ArgumentParser) -> None:
     ev = p.add_subparsers(dest="evaluate", required=True, metavar="PROTOCOL")
     e = ev.add_parser("accuracy", help="10 board targets, N localized gestures per target and hand")
@@ -66,6 +76,7 @@ def register(p: argparse.ArgumentParser) -> None:
     add_settings_args(e)
     e.add_argument("--sides", default="40,30,20,10,8,6,4,2", help="square sides l in cm")
     e.add_argument("--selections", type=int, default=10, help="selections per bolt")
+    _decision_arg(e)
     e.add_argument(
         "--wait-ambiguous",
         action="store_true",
@@ -80,6 +91,7 @@ def register(p: argparse.ArgumentParser) -> None:
     add_settings_args(e)
     e.add_argument("--sizes", default="20,10,5", help="area sides in cm")
     e.add_argument("--places", type=int, default=5, help="places on the table per size (1-5)")
+    _decision_arg(e)
     e.add_argument("--selections", type=int, default=10, help="selections per area")
     e.add_argument(
         "--hold", type=float, default=None, help="seconds each gesture holds (default from fps)"

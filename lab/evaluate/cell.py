@@ -3,7 +3,8 @@ pointer mode on the same frames and one snap instance per mode.
 
 deixis's own snap instance serves the usual keys (`snap/{strategy}`); the reference mode's
 serves `snap/reference/{strategy}` and listens to `pointer/{cam}/{hand}/reference`, so one run
-compares both algorithms on identical frames and keypoints.
+compares both algorithms on identical frames and keypoints. The reference's instance always
+decides by the published rule (`snap.decision = "window"`); deixis's by the cell's setting.
 """
 
 from __future__ import annotations
@@ -20,6 +21,13 @@ from services.runtime.node import Node
 from settings import Settings, load_settings
 
 MODES: tuple[str, ...] = ("deixis", "reference")
+#: The reference's selection rule: N points within r, whatever the cell says.
+REFERENCE_DECISION = "window"
+
+
+def decision_of(settings: Settings, mode: str) -> str:
+    """How `mode`'s snap instance decides gesture selections."""
+    return settings.snap.decision if mode == MODES[0] else REFERENCE_DECISION
 
 
 def snap_instance(mode: str) -> str:
@@ -30,6 +38,13 @@ def snap_instance(mode: str) -> str:
 def snap_prefix(settings: Settings, mode: str, strategy: str) -> str:
     """Action prefix of `strategy` as served for pointer mode `mode`."""
     return keys.snap_action(settings.cell, strategy, None if mode == MODES[0] else mode)
+
+
+def with_decision(overrides: Sequence[str], decision: str | None) -> list[str]:
+    """The user's overrides plus `--decision` (deixis's snap.decision; the reference's instance
+    overrides it back to the window rule)."""
+    extra = [] if decision is None else [override("snap.decision", decision)]
+    return [*overrides, *extra]
 
 
 class EvalCell:
@@ -67,6 +82,7 @@ class EvalCell:
                 extra = [override("snap.pointer_mode", mode)]
                 if mode != MODES[0]:
                     extra.append(override("snap.variant", mode))
+                    extra.append(override("snap.decision", REFERENCE_DECISION))
                 await self.cell.start_instance(snap_instance(mode), "snap", extra)
         return self.node
 

@@ -16,13 +16,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from lab.evaluate.cell import MODES
+from lab.evaluate.cell import MODES, decision_of, with_decision
 from lab.evaluate.report import (
     counts_text,
     dumps,
     md_table,
     out_dir,
     pct_text,
+    speed_table,
     write_json,
     write_markdown,
 )
@@ -46,7 +47,7 @@ from lab.evaluate.selection_scoring import (
     summarise_pick,
 )
 from lab.evaluate.toml_literal import override
-from settings import Settings
+from settings import Settings, load_settings
 
 #: A small bolt as the default scene has them (diameter, diameter, height), metres.
 BOLT_SIZE_M = (0.018, 0.018, 0.035)
@@ -75,6 +76,9 @@ def _fail(message: str) -> int:
 
 
 def run_pick(settings: Settings, args: argparse.Namespace) -> int:
+    overrides = with_decision(args.overrides, getattr(args, "decision", None))
+    if overrides != args.overrides:
+        settings = load_settings(args.cell, overrides)
     board = settings.sim.board
     upper = max_side_m(board.width_m, board.height_m) * 100.0
     hold = getattr(args, "hold", None)
@@ -110,9 +114,9 @@ def run_pick(settings: Settings, args: argparse.Namespace) -> int:
         for key, bolts in layouts.items()
     ]
     for spec in specs:
-        check_round(args.cell, args.overrides, spec)  # SettingsError: exit 2 in main
+        check_round(args.cell, overrides, spec)  # SettingsError: exit 2 in main
     t0 = time.monotonic()
-    rounds = play_rounds(args.cell, args.overrides, specs, "pick", "l", args.log_level)
+    rounds = play_rounds(args.cell, overrides, specs, "pick", "l", args.log_level)
     if rounds is None:
         return 1
     results = pick_results(rounds, layouts, args.selections, timing, settings, not wait)
@@ -120,6 +124,7 @@ def run_pick(settings: Settings, args: argparse.Namespace) -> int:
     if out is not None:
         _write(out, results, rounds)
     print(_table(results), file=sys.stderr)
+    print(speed_table(results, MODES), file=sys.stderr)
     if args.json:
         print(dumps(results), flush=True)
     return 0
@@ -149,6 +154,8 @@ def pick_results(
         "seed": settings.sim.seed,
         "camera_fps": settings.camera.fps,
         "stability": {"window": settings.snap.window, "radius_m": settings.snap.radius_m},
+        "decision": {mode: decision_of(settings, mode) for mode in MODES},
+        "posterior": settings.snap.posterior.model_dump(),
     }
 
 
@@ -172,7 +179,11 @@ def _table(results: dict[str, Any]) -> str:
 
 
 def _write(out: Path, results: dict[str, Any], rounds: list[Round]) -> None:
-    from lab.evaluate.selection_plots import plot_pick_points, plot_success
+    from lab.evaluate.selection_plots import (
+        plot_pick_points,
+        plot_success,
+        plot_time_to_select,
+    )
 
     full = dict(results)
     full["gestures"] = [o.as_dict() for r in rounds for o in r.outcomes]
@@ -190,6 +201,13 @@ def _write(out: Path, results: dict[str, Any], rounds: list[Round]) -> None:
         results["bolts_workplane_m"],
         [o for r in rounds for o in r.outcomes],
     )
+    plot_time_to_select(
+        out / "pick_time.png",
+        keys,
+        [o for r in rounds for o in r.outcomes],
+        xlabel="bolt square side l (cm)",
+        title="Pick: time to select, from the raise start (box: quartiles, whiskers p10-p90)",
+    )
     t = results["timing_s"]
     text = "\n\n".join(
         [
@@ -201,7 +219,9 @@ def _write(out: Path, results: dict[str, Any], rounds: list[Round]) -> None:
             f"{'accepted' if results['allow_ambiguous'] else 'waited on'}, "
             f"wall time {results['wall_time_s']:.0f} s.",
             _table(results),
+            speed_table(results, MODES),
             "![pick success](pick_success.png)",
+            "![time to select](pick_time.png)",
             "![gestured points](pick_points.png)",
         ]
     )

@@ -16,13 +16,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from lab.evaluate.cell import MODES
+from lab.evaluate.cell import MODES, decision_of, with_decision
 from lab.evaluate.report import (
     counts_text,
     dumps,
     md_table,
     out_dir,
     pct_text,
+    speed_table,
     write_json,
     write_markdown,
 )
@@ -45,7 +46,7 @@ from lab.evaluate.selection_scoring import (
     summarise_place,
 )
 from lab.evaluate.toml_literal import override
-from settings import Settings
+from settings import Settings, load_settings
 
 
 def area_overrides(areas: list[SquareArea]) -> list[str]:
@@ -67,6 +68,9 @@ def _fail(message: str) -> int:
 
 
 def run_place(settings: Settings, args: argparse.Namespace) -> int:
+    overrides = with_decision(args.overrides, getattr(args, "decision", None))
+    if overrides != args.overrides:
+        settings = load_settings(args.cell, overrides)
     board = settings.sim.board
     hold = getattr(args, "hold", None)
     try:
@@ -102,9 +106,9 @@ def run_place(settings: Settings, args: argparse.Namespace) -> int:
         for key, areas in layouts.items()
     ]
     for spec in specs:
-        check_round(args.cell, args.overrides, spec)  # SettingsError: exit 2 in main
+        check_round(args.cell, overrides, spec)  # SettingsError: exit 2 in main
     t0 = time.monotonic()
-    rounds = play_rounds(args.cell, args.overrides, specs, "place", "s", args.log_level)
+    rounds = play_rounds(args.cell, overrides, specs, "place", "s", args.log_level)
     if rounds is None:
         return 1
     results = place_results(rounds, layouts, args.selections, timing, settings)
@@ -112,6 +116,7 @@ def run_place(settings: Settings, args: argparse.Namespace) -> int:
     if out is not None:
         _write(out, results, rounds, layouts)
     print(_table(results), file=sys.stderr)
+    print(speed_table(results, MODES), file=sys.stderr)
     if args.json:
         print(dumps(results), flush=True)
     return 0
@@ -143,6 +148,8 @@ def place_results(
         "seed": settings.sim.seed,
         "camera_fps": settings.camera.fps,
         "stability": {"window": settings.snap.window, "radius_m": settings.snap.radius_m},
+        "decision": {mode: decision_of(settings, mode) for mode in MODES},
+        "posterior": settings.snap.posterior.model_dump(),
     }
 
 
@@ -179,7 +186,11 @@ def _table(results: dict[str, Any]) -> str:
 def _write(
     out: Path, results: dict[str, Any], rounds: list[Round], layouts: dict[str, list[SquareArea]]
 ) -> None:
-    from lab.evaluate.selection_plots import plot_place_offsets, plot_success
+    from lab.evaluate.selection_plots import (
+        plot_place_offsets,
+        plot_success,
+        plot_time_to_select,
+    )
 
     outcomes = [o for r in rounds for o in r.outcomes]
     full = dict(results)
@@ -194,6 +205,13 @@ def _write(
         title=f"Place: success rate per area size ({results['selections_per_area']} per area)",
     )
     plot_place_offsets(out / "place_offsets.png", layouts, outcomes)
+    plot_time_to_select(
+        out / "place_time.png",
+        keys,
+        outcomes,
+        xlabel="area side s (cm)",
+        title="Place: time to select, from the raise start (box: quartiles, whiskers p10-p90)",
+    )
     t = results["timing_s"]
     text = "\n\n".join(
         [
@@ -205,7 +223,9 @@ def _write(
             f"from the centre / s). Seed {results['seed']}, gesture {t['gesture_s']:.2f} s "
             f"(hold {t['hold_s']:.2f} s), wall time {results['wall_time_s']:.0f} s.",
             _table(results),
+            speed_table(results, MODES),
             "![place success](place_success.png)",
+            "![time to select](place_time.png)",
             "![gestured points in area units](place_offsets.png)",
         ]
     )

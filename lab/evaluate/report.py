@@ -60,3 +60,38 @@ def pct_text(value: float | None) -> str:
 def counts_text(counts: dict[str, int]) -> str:
     """`{"wrong_target": 3}` as a table cell: "wrong_target 3", or "-" when empty."""
     return ", ".join(f"{k} {v}" for k, v in counts.items()) or "-"
+
+
+def _s(value: float | None) -> str:
+    return "-" if value is None or value != value else f"{value:.3f}"
+
+
+def speed_table(results: dict[str, Any], modes: Sequence[str]) -> str:
+    """Per mode: how it decides, the time to select (median, p10, p90), the wrong-selection
+    rate (wrong answers / gestures) and the decisions by kind (pick and place summaries)."""
+    rows = []
+    for mode in modes:
+        sel = results[mode]["selection"]
+        t = sel["time_to_select_s"]
+        rows.append(
+            [
+                mode,
+                results.get("decision", {}).get(mode, "-"),
+                _s(t["median"]),
+                _s(t["p10"]),
+                _s(t["p90"]),
+                f"{pct_text(sel['wrong_selection_rate'])} "
+                f"({sel['wrong_selections']}/{sel['gestures']})",
+                counts_text(sel["decisions"]),
+            ]
+        )
+    header = [
+        "mode",
+        "snap.decision",
+        "time to select median (s)",
+        "p10 (s)",
+        "p90 (s)",
+        "wrong selections",
+        "decisions",
+    ]
+    return md_table(header, rows)

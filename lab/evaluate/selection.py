@@ -213,6 +213,7 @@ def outcome_of(
         gesture_point=point,
         ambiguous=res.ambiguous,
         time_to_select_s=res.stamp - since,
+        decision=res.decision,
     )
 
 

@@ -192,3 +192,50 @@ def plot_place_offsets(
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def plot_time_to_select(
+    path: Path, keys: Sequence[str], outcomes: Sequence[Outcome], *, xlabel: str, title: str
+) -> Path:
+    """Time to select of the answered gestures per key (side l or area size), a box per mode
+    side by side (median, quartiles, whiskers at p10 and p90)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.8, 4.2), dpi=120)
+    modes = list(COLORS)
+    width = 0.8 / len(modes)
+    for m, mode in enumerate(modes):
+        data = [
+            [
+                o.time_to_select_s
+                for o in outcomes
+                if o.mode == mode and o.key == key and o.time_to_select_s is not None
+            ]
+            for key in keys
+        ]
+        at = [i + (m - (len(modes) - 1) / 2) * width for i in range(len(keys))]
+        kept = [(x, d) for x, d in zip(at, data, strict=True) if d]
+        if not kept:
+            continue
+        box = ax.boxplot(
+            [d for _, d in kept],
+            positions=[x for x, _ in kept],
+            widths=width * 0.9,
+            whis=(10, 90),
+            patch_artist=True,
+            showfliers=False,
+        )
+        for patch in box["boxes"]:
+            patch.set_facecolor(_color(mode))
+            patch.set_alpha(0.5)
+        ax.plot([], [], color=_color(mode), linewidth=6, alpha=0.5, label=mode)
+    ax.set_xticks(range(len(keys)))
+    ax.set_xticklabels(list(keys))
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("time to select (s)")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(loc="upper right")
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path

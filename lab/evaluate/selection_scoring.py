@@ -176,6 +176,7 @@ class Outcome:
     gesture_point: XY | None = None  # the stable mean the server selected with, workplane
     ambiguous: bool = False
     time_to_select_s: float | None = None  # from the gesture's raise start to the answer
+    decision: str | None = None  # SelectionResult.decision: window, posterior, deadline, other
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -188,6 +189,7 @@ class Outcome:
             "gesture_point": None if self.gesture_point is None else list(self.gesture_point),
             "ambiguous": self.ambiguous,
             "time_to_select_s": self.time_to_select_s,
+            "decision": self.decision,
         }
 
 
@@ -209,6 +211,7 @@ def failure_kind(status: str, reason: str) -> str:
     waiting = text.split(":", 1)[1] if ":" in text else ""
     for needle, kind in (
         ("ambiguous", "timeout_ambiguous"),
+        ("deciding", "timeout_undecided"),
         ("not pointing at", "timeout_no_target"),
         ("no pointing", "timeout_no_pointing"),
         ("not stable", "timeout_unstable"),
@@ -253,6 +256,46 @@ def _mean(values: Sequence[float]) -> float:
     return float(statistics.fmean(values)) if values else math.nan
 
 
+def _quantile(values: Sequence[float], q: float) -> float:
+    """Linear-interpolated quantile (numpy's default), NaN when empty."""
+    if not values:
+        return math.nan
+    xs = sorted(values)
+    at = q * (len(xs) - 1)
+    lo = math.floor(at)
+    hi = min(lo + 1, len(xs) - 1)
+    return float(xs[lo] + (xs[hi] - xs[lo]) * (at - lo))
+
+
+def time_distribution(rows: Sequence[Outcome]) -> dict[str, float | int]:
+    """Time to select of the answered gestures: median, p10, p90 and how many."""
+    times = [o.time_to_select_s for o in rows if o.time_to_select_s is not None]
+    return {
+        "median": _median(times),
+        "p10": _quantile(times, 0.10),
+        "p90": _quantile(times, 0.90),
+        "n": len(times),
+    }
+
+
+#: Verdicts that are a wrong answer (not a missing one, nor a right area with the point outside).
+WRONG = ("wrong_target", "wrong_area")
+
+
+def selection_summary(rows: Sequence[Outcome], verdicts: Sequence[str | None]) -> dict[str, Any]:
+    """Speed and errors of one mode's selections: the time-to-select distribution, the
+    wrong-selection rate (wrong answers / gestures) and the decisions by kind."""
+    wrong = sum(v in WRONG for v in verdicts)
+    kinds = Counter(o.decision or "none" for o in rows if o.status == "SUCCEEDED")
+    return {
+        "time_to_select_s": time_distribution(rows),
+        "gestures": len(rows),
+        "wrong_selections": wrong,
+        "wrong_selection_rate": _rate(wrong, len(rows)),
+        "decisions": dict(sorted(kinds.items())),
+    }
+
+
 def _group(outcomes: Iterable[Outcome], mode: str, key: str) -> list[Outcome]:
     return [o for o in outcomes if o.mode == mode and o.key == key]
 
@@ -288,6 +331,7 @@ def _common(rows: Sequence[Outcome], verdicts: Sequence[str | None]) -> dict[str
         "answered": sum(o.status == "SUCCEEDED" for o in rows),
         "ambiguous": sum(o.ambiguous for o in rows),
         "time_to_select_median_s": _median(times),
+        **selection_summary(rows, verdicts),
     }
 
 
@@ -308,15 +352,23 @@ _LIFTED = (
     "failures",
     "ambiguous",
     "time_to_select_median_s",
+    "wrong_selection_rate",
 )
 
 
-def _lift(per_key: dict[str, dict[str, Any]], extra: Sequence[str] = ()) -> dict[str, Any]:
-    """`{"40": {"success_rate": 1.0, ...}}` -> `{"success_rate": {"40": 1.0}, ...}`."""
+def _lift(
+    per_key: dict[str, dict[str, Any]],
+    extra: Sequence[str] = (),
+    overall: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """`{"40": {"success_rate": 1.0, ...}}` -> `{"success_rate": {"40": 1.0}, ...}`; `overall`
+    (the mode's selection summary over every key) goes in as `selection`."""
     out: dict[str, Any] = {
         stat: {k: v[stat] for k, v in per_key.items()} for stat in (*_LIFTED, *extra)
     }
     out["per_key"] = per_key
+    if overall is not None:
+        out["selection"] = overall
     return out
 
 
@@ -327,13 +379,17 @@ def summarise_pick(
     out: dict[str, dict[str, Any]] = {}
     for mode in modes:
         per_key: dict[str, dict[str, Any]] = {}
+        all_rows: list[Outcome] = []
+        all_verdicts: list[str | None] = []
         for key in keys:
             rows = _group(outcomes, mode, key)
             verdicts = [judge_pick(o) for o in rows]
             stats = _common(rows, verdicts)
             stats["per_bolt"] = _by_target(rows, verdicts)
             per_key[key] = stats
-        out[mode] = _lift(per_key)
+            all_rows += rows
+            all_verdicts += verdicts
+        out[mode] = _lift(per_key, overall=selection_summary(all_rows, all_verdicts))
     return out
 
 
@@ -347,10 +403,14 @@ def summarise_place(
     out: dict[str, dict[str, Any]] = {}
     for mode in modes:
         per_key: dict[str, dict[str, Any]] = {}
+        all_rows: list[Outcome] = []
+        all_verdicts: list[str | None] = []
         for key, layout in areas.items():
             by_id = {a.id: a for a in layout}
             rows = _group(outcomes, mode, key)
             verdicts = [judge_place(o, by_id) for o in rows]
+            all_rows += rows
+            all_verdicts += verdicts
             stats = _common(rows, verdicts)
             offsets = [
                 math.hypot(*by_id[o.target].units(o.gesture_point))
@@ -362,7 +422,11 @@ def summarise_place(
             stats["offset_n"] = len(offsets)
             stats["per_area"] = _by_target(rows, verdicts)
             per_key[key] = stats
-        out[mode] = _lift(per_key, ("offset_mean", "offset_median"))
+        out[mode] = _lift(
+            per_key,
+            ("offset_mean", "offset_median"),
+            overall=selection_summary(all_rows, all_verdicts),
+        )
     return out
 
 

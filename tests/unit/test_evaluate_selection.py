@@ -10,7 +10,7 @@ import pytest
 
 from lab.evaluate.pick_cmd import bolt_overrides
 from lab.evaluate.place_cmd import area_overrides
-from lab.evaluate.report import dumps
+from lab.evaluate.report import dumps, speed_table
 from lab.evaluate.selection import (
     GestureTracker,
     RoundSpec,
@@ -149,7 +149,8 @@ def _waiting_text(points: list[tuple[float, float]], objects: list[TargetObject]
     """What the real gesture-pick strategy says while it waits on these points."""
     samples = [PointSample(100.0 + i / 30.0, x, y) for i, (x, y) in enumerate(points)]
     ev = Evidence(now=samples[-1].stamp, since=0.0, points={"right": samples}, objects=objects)
-    decision = GesturePick(SelectionGoal(), SnapSettings()).decide(ev)
+    # The window rule's texts; the posterior's are named in the test after the next.
+    decision = GesturePick(SelectionGoal(), SnapSettings(decision="window")).decide(ev)
     assert isinstance(decision, Waiting)
     return decision.text
 
@@ -178,6 +179,55 @@ def test_timeouts_are_named_by_what_the_strategy_was_waiting_for() -> None:
     assert failure_kind("LOST", "") == "lost"
     assert failure_kind("NO_ANSWER", "") == "no_answer"
     assert failure_kind("NO_RESULT", "succeeded without a valid result") == "no_result"
+
+
+def test_the_posterior_decisions_timeouts_are_named_too() -> None:
+    bolts = [
+        TargetObject("B1", "bolt", "bolt", 0.39, 0.30),
+        TargetObject("B2", "bolt", "bolt", 0.41, 0.30),
+    ]
+    s = SnapSettings()
+    texts = {}
+    for n in (3, 12, 40):  # few still points, before the deadline, after it
+        samples = [PointSample(100.0 + i / 30.0, 0.40, 0.30) for i in range(n)]
+        ev = Evidence(now=samples[-1].stamp, since=0.0, points={"right": samples}, objects=bolts)
+        d = GesturePick(SelectionGoal(), s).decide(ev)
+        assert isinstance(d, Waiting), d
+        texts[n] = d.text
+    for n, kind in [(3, "timeout_unstable"), (12, "timeout_undecided"), (40, "timeout_ambiguous")]:
+        assert failure_kind("ABORTED", f"timed out after 2.3 s: {texts[n]}") == kind, texts[n]
+
+
+def test_selection_summary_times_errors_and_decisions() -> None:
+    def o(mode: str, selected: str | None, t: float | None, decision: str | None) -> Outcome:
+        status = "SUCCEEDED" if selected else "ABORTED"
+        return Outcome(
+            mode, "4", "B1", status, selected=selected, time_to_select_s=t, decision=decision
+        )
+
+    rows = [
+        o("deixis", "B1", 0.2, "posterior"),
+        o("deixis", "B1", 0.3, "posterior"),
+        o("deixis", "B2", 0.9, "deadline"),
+        o("deixis", None, None, None),
+        o("reference", "B1", 0.5, "window"),
+    ]
+    summary = summarise_pick(rows, ["4"], ("deixis", "reference"))
+    sel = summary["deixis"]["selection"]
+    assert sel["gestures"] == 4 and sel["wrong_selections"] == 1
+    assert sel["wrong_selection_rate"] == 0.25
+    assert sel["decisions"] == {"deadline": 1, "posterior": 2}
+    t = sel["time_to_select_s"]
+    assert (t["median"], t["n"]) == (0.3, 3)
+    assert abs(t["p10"] - 0.22) < 1e-12 and abs(t["p90"] - 0.78) < 1e-12
+    assert summary["deixis"]["wrong_selection_rate"]["4"] == 0.25
+    assert summary["reference"]["selection"]["decisions"] == {"window": 1}
+    results = {**summary, "decision": {"deixis": "posterior", "reference": "window"}}
+    table = speed_table(results, ("deixis", "reference"))
+    assert (
+        "| deixis | posterior | 0.300 | 0.220 | 0.780 | 25 % (1/4) | deadline 1, posterior 2 |"
+        in table
+    )
 
 
 def test_a_pick_succeeds_only_on_the_aimed_bolt() -> None:
