@@ -37,6 +37,12 @@ def add_bench_args(parser: argparse.ArgumentParser, *, seconds: float, everythin
             help="seconds the operator holds each gesture at an object (default 2)",
         )
         parser.add_argument(
+            "--decision",
+            choices=["posterior", "window"],
+            default=None,
+            help="how snap decides the timed selections (snap.decision; default the cell's)",
+        )
+        parser.add_argument(
             "--pings", type=count, default=200, help="measured Zenoh round trips (default 200)"
         )
         parser.add_argument(

@@ -204,6 +204,8 @@ def bench_overrides(args: argparse.Namespace) -> list[str]:
         extra.append(f"pose.backend={args.pose_backend}")
     if args.modes is not None:
         extra.append(override("pointer.modes", MODES[args.modes]))
+    if getattr(args, "decision", None) is not None:
+        extra.append(override("snap.decision", args.decision))
     return [*args.overrides, *extra]
 
 
@@ -326,6 +328,7 @@ async def _bench(
             "is holding (the goal's `since`) to the SelectionResult stamp (decided_s) and to its "
             "arrival here (delivered_s)",
             "strategy": "gesture-pick",
+            "decision": s.snap.decision,
             "hold_s": args.hold,
             **select_summary(
                 sorted(selector.selections, key=lambda x: x.gesture), s.snap.window, s.camera.fps
@@ -431,7 +434,8 @@ def human(report: dict[str, Any]) -> str:
     if sel is not None:
         lines += [
             "",
-            f"time to select ({sel['strategy']}, from the holding onset): {sel['selected']} of "
+            f"time to select ({sel['strategy']}, snap.decision {sel.get('decision', '-')}, "
+            f"from the holding onset): {sel['selected']} of "
             f"{sel['gestures']} gestures selected, {sel['correct']} correct"
             + (f", not selected {sel['not_selected']}" if sel["not_selected"] else ""),
         ]
