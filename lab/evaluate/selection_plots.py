@@ -223,6 +223,7 @@ def plot_time_to_select(
             whis=(10, 90),
             patch_artist=True,
             showfliers=False,
+            medianprops={"color": "black"},
         )
         for patch in box["boxes"]:
             patch.set_facecolor(_color(mode))
