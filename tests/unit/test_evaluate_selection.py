@@ -441,6 +441,7 @@ def test_plots_are_written(tmp_path: Path) -> None:
         plot_pick_points,
         plot_place_offsets,
         plot_success,
+        plot_time_to_select,
     )
 
     bolts = {"4": bolt_square(0.04, (0.4, 0.3)), "40": bolt_square(0.40, (0.4, 0.3))}
@@ -467,6 +468,19 @@ def test_plots_are_written(tmp_path: Path) -> None:
             rows,
         ),
         plot_place_offsets(tmp_path / "o.png", layout, place_rows),
+        plot_time_to_select(
+            tmp_path / "t.png",
+            ["40", "4"],
+            [
+                Outcome(m, k, "B1", "SUCCEEDED", selected="B1", time_to_select_s=0.2 + 0.05 * i)
+                for i in range(6)
+                for m in MODES
+                for k in ("40", "4")
+            ]
+            + [Outcome("deixis", "4", "B1", "ABORTED")],  # no time: left out
+            xlabel="l",
+            title="t",
+        ),
     ]
     for p in paths:
         data = p.read_bytes()
