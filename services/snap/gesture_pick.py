@@ -22,7 +22,7 @@ from schemas.base import WORKPLANE_FRAME, Point3
 from services.snap.base import Decision, Evidence, Selected, Strategy, TargetObject, Waiting
 from services.snap.nearest import ambiguous, confidence, rank
 from services.snap.pointing import best_pointing
-from services.snap.posterior import F, StillRun, pick_posterior
+from services.snap.posterior import F, StillRun, Weighed, pick_posterior
 from services.snap.sequential import decide_posterior
 from services.snap.vocabulary import Vocabulary, group_members
 
@@ -57,7 +57,7 @@ class GesturePick(Strategy):
         objects = [] if isinstance(found, Waiting) else found
         centres = np.array([(o.x, o.y) for o in objects], dtype=np.float64)
 
-        def score(run: StillRun) -> F | str:
+        def score(run: StillRun) -> Weighed | str:
             if isinstance(found, Waiting):
                 return found.text
             mx, my = run.mean
@@ -65,7 +65,8 @@ class GesturePick(Strategy):
             d = nearest.distance_xy(mx, my)
             if d > s.max_object_distance_m:
                 return f"not pointing at an object: nearest {nearest.name} {d * 100:.1f} cm away"
-            return pick_posterior(run.mean, run.cov, centres, s.posterior.object_sigma_m)
+            p = pick_posterior(run.mean, run.cov, centres, s.posterior.object_sigma_m)
+            return Weighed(p, p)
 
         out = decide_posterior(
             evidence, s, score, lambda i: objects[i].id, self.goal.allow_ambiguous

@@ -16,7 +16,7 @@ from schemas.base import WORKPLANE_FRAME, Point3
 from services.snap.areas import Area, areas_of
 from services.snap.base import Decision, Evidence, Failed, Selected, Strategy, Waiting
 from services.snap.pointing import best_pointing
-from services.snap.posterior import F, StillRun, place_posterior
+from services.snap.posterior import StillRun, Weighed, place_posterior
 from services.snap.sequential import decide_posterior
 
 #: Candidates reported with a result, most probable first.
@@ -59,7 +59,7 @@ class GesturePlace(Strategy):
         polygons = [a.corners for a in areas]
         centres = [a.center for a in areas]
 
-        def score(run: StillRun) -> F | str:
+        def score(run: StillRun) -> Weighed | str:
             area, distance = _where(areas, *run.mean)
             far = self._too_far(area, distance)
             if far is not None:

@@ -18,7 +18,9 @@ Pick: the posterior over objects is ∝ N(x̄; μ_c, S + σ_obj² I) (σ_obj: th
 uniform prior. Place: the mass of N(x̄, S) inside each area polygon, by a fixed equal-mass point
 set (rings at equal-mass radii of the 2D standard normal, equally spaced angles), normalised over
 the areas; the same inputs always give the same numbers. When no mass falls in any area (x̄ far
-outside them all) each area counts as a blob of its own size: ∝ N(x̄; centre, S + r² I).
+outside them all) each area counts as a blob of its own size: ∝ N(x̄; centre, S + r² I). A place
+passes the threshold on the area's own mass, not the normalised one: the probability that the
+point lies in it, so a hand still homing in from outside waits (`Weighed`).
 
 The sequential decision (`judge`) runs on every new point: it decides once the run has
 `min_samples` and the best posterior reaches `threshold` ("posterior"), else, when the hand has
@@ -187,13 +189,30 @@ def area_masses(mean: XY, cov: F, polygons: Sequence[Sequence[XY]]) -> F:
     return np.array([inside(p, pts).mean() for p in polygons], dtype=np.float64)
 
 
-def place_posterior(mean: XY, cov: F, polygons: Sequence[Sequence[XY]], centres: Sequence[XY]) -> F:
-    """P(area | x̄): the masses normalised over the areas; blobs when no mass falls in any."""
+@dataclass(frozen=True)
+class Weighed:
+    """Candidates weighed for one run: `probs` the posterior (sums to 1), `sure` what the
+    threshold is tested on. Pick: the posterior itself. Place: each area's own mass, so a mean
+    outside every area (the hand still homing in) does not pass on normalisation alone."""
+
+    probs: F
+    sure: F
+
+
+def place_posterior(
+    mean: XY, cov: F, polygons: Sequence[Sequence[XY]], centres: Sequence[XY]
+) -> Weighed:
+    """P(area | x̄): the masses normalised over the areas; blobs when no mass falls in any.
+    `sure` is each area's mass itself (the rest lies outside every area)."""
     masses = area_masses(mean, cov, polygons)
     total = float(masses.sum())
     if total > 0.0:
-        out: F = masses / total
-        return out
+        return Weighed(masses / total, masses)
+    return Weighed(_blobs(mean, cov, polygons, centres), masses)
+
+
+def _blobs(mean: XY, cov: F, polygons: Sequence[Sequence[XY]], centres: Sequence[XY]) -> F:
+    """Each area as a blob of its own size: ∝ N(x̄; centre, S + r² I), r its RMS corner radius."""
     c = np.asarray(centres, dtype=np.float64)
     m2 = np.empty(len(polygons))
     for i, (poly, centre) in enumerate(zip(polygons, c, strict=True)):
@@ -214,29 +233,33 @@ class Judgement:
     kind: Kind | None
     order: list[int]  # candidate indices, most probable first (ties by index)
     probs: F
+    sure: F
     ambiguous: bool
 
     @property
     def best(self) -> float:
-        return float(self.probs[self.order[0]])
+        """The best candidate's value for the threshold (`Weighed.sure`)."""
+        return float(self.sure[self.order[0]])
 
 
 def judge(
     run: StillRun,
-    probs: F,
+    weighed: Weighed,
     *,
     threshold: float,
     ambiguity_floor: float,
     min_samples: int,
     deadline_s: float,
 ) -> Judgement:
-    """Decide now ("posterior"), at the deadline ("deadline"), or not yet (None)."""
+    """Decide now ("posterior"), at the deadline ("deadline"), or not yet (None). Ranking and
+    ambiguity use the posterior, the threshold `weighed.sure`."""
+    probs = weighed.probs
     order = sorted(range(len(probs)), key=lambda i: (-float(probs[i]), i))
     ambiguous = len(order) >= 2 and float(probs[order[1]]) >= ambiguity_floor
     kind: Kind | None = None
     if run.n >= min_samples:
-        if float(probs[order[0]]) >= threshold:
+        if float(weighed.sure[order[0]]) >= threshold:
             kind = "posterior"
         elif run.duration_s >= deadline_s:
             kind = "deadline"
-    return Judgement(kind, order, probs, ambiguous)
+    return Judgement(kind, order, probs, weighed.sure, ambiguous)

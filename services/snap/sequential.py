@@ -1,6 +1,6 @@
 """The posterior decision across hands: each hand's still run weighed, the deciding hand chosen.
 
-A strategy gives `score(run)`: the candidates' posterior for that run, or the reason the run
+A strategy gives `score(run)`: the candidates weighed for that run (`Weighed`), or the reason the run
 points at none (a gate such as `max_object_distance_m`). The service re-asks the strategy on
 every new point, so `judge` runs once per sample: a sequential test.
 """
@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 from services.snap.base import Evidence, PointSample, Waiting
 from services.snap.pointing import contiguous_tail
-from services.snap.posterior import F, Judgement, Kind, StillRun, judge, still_run
+from services.snap.posterior import Judgement, Kind, StillRun, Weighed, judge, still_run
 from settings.snap import SnapSettings
 
-Score = Callable[[StillRun], "F | str"]
+Score = Callable[[StillRun], "Weighed | str"]
 
 
 @dataclass(frozen=True)
@@ -106,7 +106,7 @@ def _one_hand(
         second = j.order[1]
         text = (
             f"ambiguous: {name(first)} {_pct(j.best)} or {name(second)} "
-            f"{_pct(float(j.probs[second]))} after {run.n} samples"
+            f"{_pct(float(j.sure[second]))} after {run.n} samples"
         )
         return _Hand((1, -j.best), Waiting(text, run.n, run.spread_m))
     return _Hand((0, 0 if j.kind == "posterior" else 1, -j.best), Chosen(hand, run, j))

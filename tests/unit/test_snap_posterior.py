@@ -158,11 +158,16 @@ def test_place_mass_against_closed_forms() -> None:
 def test_the_place_posterior_is_normalised_over_the_areas() -> None:
     left = [(0.0, 0.0), (0.0, 1.0), (0.3, 1.0), (0.3, 0.0)]
     right = [(0.3, 0.0), (0.3, 1.0), (0.6, 1.0), (0.6, 0.0)]
-    p = place_posterior((0.3, 0.5), 1e-4 * np.eye(2), [left, right], [(0.15, 0.5), (0.45, 0.5)])
-    assert np.allclose(p, [0.5, 0.5], atol=1e-12)
+    centres = [(0.15, 0.5), (0.45, 0.5)]
+    w = place_posterior((0.3, 0.5), 1e-4 * np.eye(2), [left, right], centres)
+    assert np.allclose(w.probs, [0.5, 0.5], atol=1e-12) and np.allclose(w.sure, [0.5, 0.5])
+    # Just outside the right one: all of the areas' mass is its, but not the point's mass.
+    edge = place_posterior((0.61, 0.5), 1e-4 * np.eye(2), [left, right], centres)
+    assert edge.probs[1] == 1.0 and abs(edge.sure[1] - (1.0 - _phi(1.0))) < 0.01
     # Far outside both: each area a blob of its own size, the nearer one more probable.
-    far = place_posterior((2.0, 0.5), 1e-4 * np.eye(2), [left, right], [(0.15, 0.5), (0.45, 0.5)])
-    assert far[1] > far[0] and math.isclose(float(far.sum()), 1.0)
+    far = place_posterior((2.0, 0.5), 1e-4 * np.eye(2), [left, right], centres)
+    assert far.probs[1] > far.probs[0] and math.isclose(float(far.probs.sum()), 1.0)
+    assert not far.sure.any()
 
 
 # --- the sequential test, through the strategies -----------------------------------------------
@@ -238,6 +243,11 @@ def test_gesture_place_integrates_the_areas() -> None:
     )
     _, d = first_decision(GesturePlace(SelectionGoal(task="place"), split), held(0.35, 0.3, 45))
     assert isinstance(d, Waiting) and d.text.startswith("ambiguous: "), d
+    # Still just outside an area (a hand homing in from outside): no early decision on the
+    # normalised posterior, the deadline takes the area.
+    k, d = first_decision(place, held(0.12 + 0.09, 0.45, 45))
+    assert isinstance(d, Selected) and d.result.decision == "deadline", d
+    assert d.result.target_id == "left" and k >= int(P.deadline_s * FPS)
     far = S.model_copy(update={"max_area_distance_m": 0.05})
     _, d = first_decision(GesturePlace(SelectionGoal(task="place"), far), held(0.40, 0.30, 30))
     assert isinstance(d, Waiting) and d.text.startswith("not pointing at an area")
