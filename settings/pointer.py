@@ -6,6 +6,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator
 
+from schemas.pointer import RayModel
 from settings.base import BOTH_HANDS, Hand, PointerMode, Section
 
 
@@ -46,6 +47,67 @@ class JointDepth(Section):
         return {"shoulder": self.shoulder, "elbow": self.elbow, "wrist": self.wrist}
 
 
+class KeypointSigma(Section):
+    """deixis mode: a keypoint's pixel error per axis (px) at score 1; it grows as 1 / score.
+
+    From the measured BlazePose error against the rendered truth on the simulated cell (`deixis
+    evaluate pose --backend blazepose`): median radial error shoulder 6.0, elbow 6.5, wrist 3.8
+    px. For a round 2D Gaussian the median radius is 1.177 sigma, hence 5.1, 5.5, 3.2 px per
+    axis. The index knuckle and the eye were not measured against their own truth: they take the
+    wrist's value (small, sharp landmarks).
+    """
+
+    shoulder: float = Field(default=5.1, ge=0, le=100)
+    elbow: float = Field(default=5.5, ge=0, le=100)
+    wrist: float = Field(default=3.2, ge=0, le=100)
+    index: float = Field(default=3.2, ge=0, le=100)
+    eye: float = Field(default=3.2, ge=0, le=100)
+
+    def as_map(self) -> dict[str, float]:
+        return {
+            "shoulder": self.shoulder,
+            "elbow": self.elbow,
+            "wrist": self.wrist,
+            "index": self.index,
+            "eye": self.eye,
+        }
+
+
+class UncertaintySettings(Section):
+    """deixis mode: the table covariance of each point (services/pointer/uncertainty.py).
+
+    Noise part: keypoint pixel noise, depth noise at the joint's range and the joint-centre
+    depth, propagated through deprojection, the ray and the plane (per frame, over the window's
+    n hits), plus the measured spread of the window's raw hits over n. Then `bias_sigma_m`^2 I.
+    """
+
+    keypoint_sigma_px: KeypointSigma = Field(default_factory=KeypointSigma)
+    depth_subpixel: float = Field(
+        default=0.08,
+        ge=0,
+        le=1,
+        description="stereo subpixel (disparity) RMS: D415 RMS depth error sigma_z = z^2 * "
+        "subpixel / (fx * baseline); Intel's guide quotes 0.08 for a well-textured scene",
+    )
+    baseline_m: float = Field(default=0.055, gt=0, le=1, description="stereo baseline, D415: 55 mm")
+    joint_depth_sigma_m: float = Field(
+        default=0.01,
+        ge=0,
+        le=0.1,
+        description="how uncertain the push back of each joint centre (joint_depth_m) is: "
+        "anthropometry varies by about a centimetre between people and clothes",
+    )
+    # The lead sets this from the robustness sweep's residual per-scenario mean error; 3 cm is
+    # a starting prior (deixis's mean error on the default scenario is 2-5 cm per hand).
+    bias_sigma_m: float = Field(
+        default=0.03,
+        ge=0,
+        le=1,
+        description="the pointing model's systematic error (isotropic sigma, m, on the table): "
+        "it does not average away over frames",
+    )
+
+
 class PointerSettings(Section):
     modes: list[PointerMode] = Field(
         default_factory=_default_modes,
@@ -64,6 +126,13 @@ class PointerSettings(Section):
     min_keypoint_score: float = Field(default=0.3, ge=0, le=1)
     depth_window: int = Field(default=5, ge=1, le=31, description="odd window for median depth")
     joint_depth_m: JointDepth = Field(default_factory=JointDepth)
+    ray: RayModel = Field(
+        default="shoulder_wrist",
+        description="deixis mode's pointing ray (services/pointer/rays.py): shoulder_wrist, "
+        "elbow_wrist, shoulder_index, eye_index, blend; a hand without the ray's joints has no "
+        "point (no other ray stands in)",
+    )
+    uncertainty: UncertaintySettings = Field(default_factory=UncertaintySettings)
     filter: Literal["moving_average", "one_euro", "none"] = "moving_average"
     window: int = Field(default=5, ge=1, description="moving-average length, as the reference")
     max_misses: int = Field(default=10, ge=0, description="misses before a hand's filter resets")
@@ -71,7 +140,12 @@ class PointerSettings(Section):
     frame_ring: int = Field(default=30, ge=1, description="recent frames kept to pair People2D")
     projection_fps: float = Field(default=5.0, ge=0, description="0 disables the JPEG stream")
     projection_quality: int = Field(default=80, ge=10, le=100)
-    max_wrist_below_plane_m: float = Field(default=0.05, ge=0)
+    max_wrist_below_plane_m: float = Field(
+        default=0.05,
+        ge=0,
+        description="deixis mode: a hit is refused when the ray's far joint (the wrist, or the "
+        "index knuckle) lies more than this below the table plane",
+    )
 
     @field_validator("modes")
     @classmethod

@@ -6,7 +6,8 @@ Pure: keypoints, the frame's own depth and intrinsics, and the workspace in; a r
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +19,7 @@ from services.geometry import (
     deproject_keypoints,
     intersect_ray_plane,
 )
+from services.pointer.rays import Ray, make_ray
 from services.workspace.model import WorkspaceModel
 
 FloatArray = NDArray[np.float64]
@@ -31,10 +33,22 @@ EXTRA_JOINTS = ("elbow", "index", "eye")
 
 
 @dataclass(frozen=True, slots=True)
+class Observation:
+    """What one joint's point was made from: its keypoint (px), score and the depth seen there
+    (the surface, metres, before the push back); the uncertainty is propagated from these."""
+
+    u: float
+    v: float
+    score: float
+    z: float
+
+
+@dataclass(frozen=True, slots=True)
 class HandHit:
     """`point` is set only when `reason == "ok"`; shoulder/wrist whenever they deprojected, and
     elbow/index_knuckle/eye (`{hand}_elbow`, `{hand}_index`, `{hand}_eye`) too when the person
-    has them. The ray itself is shoulder->wrist whatever else is there."""
+    has them. `ray` is the model the point was cast along; `observed` holds what each joint
+    that deprojected was made from ("shoulder", "elbow", "wrist", "index", "eye")."""
 
     hand: str
     reason: str
@@ -44,6 +58,30 @@ class HandHit:
     elbow: FloatArray | None = None
     index_knuckle: FloatArray | None = None
     eye: FloatArray | None = None
+    ray: str = "shoulder_wrist"
+    observed: Mapping[str, Observation] = field(default_factory=dict)
+
+
+def _hand_hit(
+    hand: str,
+    got: Mapping[str, FloatArray | None],
+    ray: str,
+    observed: Mapping[str, Observation],
+    reason: str,
+    point: FloatArray | None = None,
+) -> HandHit:
+    return HandHit(
+        hand,
+        reason,
+        point,
+        got["shoulder"],
+        got["wrist"],
+        got["elbow"],
+        got["index"],
+        got["eye"],
+        ray,
+        observed,
+    )
 
 
 def behind_surface(points: FloatArray, depth_m: NDArray[np.float64]) -> FloatArray:
@@ -64,14 +102,21 @@ def locate_hands(
     min_score: float,
     window: int,
     joint_depth_m: Mapping[str, float] | None = None,
+    ray: str = "shoulder_wrist",
+    max_below_m: float | None = None,
 ) -> dict[str, HandHit]:
-    """Shoulder->wrist ray of each hand against the table plane, inside the workspace polygon;
-    the hand's index knuckle and eye are deprojected beside it when the layout has them.
+    """The `ray` model (services/pointer/rays.py) of each hand against the table plane, inside
+    the workspace polygon; every joint of the layout is deprojected and carried as data.
 
-    `joint_depth_m` ("shoulder", "wrist"): how far behind the visible surface the joint centre
-    lies. Depth sees skin and cloth on the camera's side of a limb, so the surface points sit
-    closer to the camera than the joints the person aims with, and by more at the thick shoulder
-    than at the wrist: that tilts the ray. Each point is pushed back along its viewing ray.
+    A hand without one of the ray's joints has no point (reason `no_keypoint: elbow` or
+    `no_depth: elbow`): no other ray stands in. With `max_below_m`, a ray whose far joint (the
+    wrist, or the index knuckle) lies more than that below the table is refused.
+
+    `joint_depth_m` ("shoulder", "elbow", "wrist"): how far behind the visible surface the
+    joint centre lies. Depth sees skin and cloth on the camera's side of a limb, so the surface
+    points sit closer to the camera than the joints the person aims with, and by more at the
+    thick shoulder than at the wrist: that tilts the ray. Each point is pushed back along its
+    viewing ray.
     """
     joints = ("shoulder", "wrist", *EXTRA_JOINTS)
     names = [f"{h}_{j}" for h in hands for j in joints]
@@ -83,41 +128,48 @@ def locate_hands(
             uv[i] = (kp.u, kp.v)
             scores[i] = kp.score
     points, valid = deproject_keypoints(intr, depth, depth_scale, uv, scores, min_score, window)
+    surface_z = points[:, 2].copy()
     if joint_depth_m:
         behind = np.array([joint_depth_m.get(n.rsplit("_", 1)[1], 0.0) for n in names])
         points = behind_surface(points, behind)
     out: dict[str, HandHit] = {}
     for k, hand in enumerate(hands):
-        i_s, i_w, i_b, i_f, i_e = (len(joints) * k + j for j in range(5))
-        shoulder = points[i_s] if valid[i_s] else None
-        wrist = points[i_w] if valid[i_w] else None
-        extra = {
-            "elbow": points[i_b] if valid[i_b] else None,
-            "index_knuckle": points[i_f] if valid[i_f] else None,
-            "eye": points[i_e] if valid[i_e] else None,
+        at = {j: len(joints) * k + i for i, j in enumerate(joints)}
+        got = {j: (points[i] if valid[i] else None) for j, i in at.items()}
+        observed = {
+            j: Observation(float(uv[i, 0]), float(uv[i, 1]), float(scores[i]), float(surface_z[i]))
+            for j, i in at.items()
+            if valid[i]
         }
-        if shoulder is None or wrist is None:
-            missing = [j for j, idx in (("shoulder", i_s), ("wrist", i_w)) if not valid[idx]]
+
+        hit = partial(_hand_hit, hand, got, ray, observed)
+        made = make_ray(ray, got)
+        if not isinstance(made, Ray):
             kind = (
                 "no_keypoint"
                 if any(
                     f"{hand}_{j}" not in person.keypoints
                     or person.keypoints[f"{hand}_{j}"].score < min_score
-                    for j in missing
+                    for j in made
                 )
                 else "no_depth"
             )
-            reason = f"{kind}: {' and '.join(missing)}"
-            out[hand] = HandHit(hand, reason, None, shoulder, wrist, **extra)
+            out[hand] = hit(f"{kind}: {' and '.join(made)}")
             continue
-        hits = intersect_ray_plane(shoulder, wrist, workspace.plane)
+        hits = intersect_ray_plane(made.origin, made.through, workspace.plane)
         status = hits.reasons[0]
         if status is not RayStatus.OK:
-            out[hand] = HandHit(hand, f"ray {status.value}", None, shoulder, wrist, **extra)
+            out[hand] = hit(f"ray {status.value}")
             continue
+        if max_below_m is not None:
+            below = -float(workspace.plane.signed_distance(made.through)[0])
+            if below > max_below_m:
+                far = "index knuckle" if ray.endswith("_index") else "wrist"
+                out[hand] = hit(f"{far} below table")
+                continue
         point = hits.points[0]
         if not bool(workspace.contains(point)[0]):
-            out[hand] = HandHit(hand, "outside workspace", None, shoulder, wrist, **extra)
+            out[hand] = hit("outside workspace")
             continue
-        out[hand] = HandHit(hand, "ok", point, shoulder, wrist, **extra)
+        out[hand] = hit("ok", point)
     return out

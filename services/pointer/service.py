@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from schemas import keys
 from schemas.base import WORKPLANE_FRAME, Hand, Point3, camera_frame
 from schemas.camera import Frame
-from schemas.pointer import PointedPoint
+from schemas.pointer import PointedPoint, TableCovariance
 from schemas.pose import People2D, Person2D
 from services.geometry import GeometryError, Intrinsics, workplane_to_camera
 from services.geometry.intrinsics import intrinsics_of
@@ -22,6 +22,7 @@ from services.pointer.locate import HandHit, locate_hands
 from services.pointer.operator import OperatorSelector
 from services.pointer.reference import ReferenceWorkspace, locate_hands_reference
 from services.pointer.smoothing import MovingAverage, OneEuro, Passthrough, PointFilter
+from services.pointer.uncertainty import NoiseModel, hit_covariance, total_covariance
 from services.runtime.bridge import Policy
 from services.runtime.images import ImageError, color_array, depth_array, encode_jpeg
 from services.runtime.meters import RateMeter, Window
@@ -45,7 +46,7 @@ def make_filter(p: PointerSettings, mode: str = "deixis") -> PointFilter:
         return MovingAverage(p.window, p.max_misses)
     if p.filter == "one_euro":
         e = p.one_euro
-        return OneEuro(e.min_cutoff_hz, e.beta, e.d_cutoff_hz, p.max_misses)
+        return OneEuro(e.min_cutoff_hz, e.beta, e.d_cutoff_hz, p.max_misses, p.window)
     return Passthrough()
 
 
@@ -102,6 +103,8 @@ class Pointer:
         }
         self.last_hits: dict[str, HandHit] = {}
         self.last_smoothed: dict[str, NDArray[np.float64] | None] = {}
+        # deixis mode: each hand's last hit's own (one frame) covariance, kept through misses.
+        self.frame_covs: dict[str, NDArray[np.float64] | None] = {}
 
     def _hits(
         self, mode: str, person: Person2D | None, decoded: _FrameDecoded
@@ -132,7 +135,37 @@ class Pointer:
             self.p.min_keypoint_score,
             self.p.depth_window,
             self.p.joint_depth_m.as_map(),
+            self.p.ray,
+            self.p.max_wrist_below_plane_m,
         )
+
+    def _covariance(
+        self, mode: str, hit: HandHit, filt: PointFilter, corrected: bool, intr: Intrinsics
+    ) -> TableCovariance:
+        """The smoothed point's table covariance (services/pointer/uncertainty.py). deixis:
+        keypoint and depth noise through the ray, the window's spread and the bias prior;
+        reference: the window's spread and the bias prior (no noise model of its own)."""
+        u = self.p.uncertainty
+        if mode == "deixis" and hit.point is not None:
+            noise = NoiseModel(
+                u.keypoint_sigma_px.as_map(), u.depth_subpixel, u.baseline_m, u.joint_depth_sigma_m
+            )
+            ws = self.workspace
+            joint_depth = self.p.joint_depth_m.as_map()
+            self.frame_covs[hit.hand] = hit_covariance(
+                hit.ray, hit.observed, intr, ws.plane, ws.frame, joint_depth, noise
+            )
+        frame_cov = self.frame_covs.get(hit.hand) if mode == "deixis" else None
+        held = filt.held()
+        hits_xy = self.workspace.to_workplane(np.stack(held))[:, :2] if held else np.zeros((0, 2))
+        if corrected and self.correction is not None:  # the table map stretches the noise too
+            corr = self.correction.for_hand(hit.hand)
+            if corr is not None:
+                hits_xy = corr.apply(hits_xy) if len(hits_xy) else hits_xy
+                a = corr.matrix[:, :2]
+                frame_cov = None if frame_cov is None else a @ frame_cov @ a.T
+        c = total_covariance(frame_cov, hits_xy, u.bias_sigma_m)
+        return TableCovariance(xx=float(c[0, 0]), xy=float(c[0, 1]), yy=float(c[1, 1]))
 
     def _correct(self, hand: str) -> bool:
         return self.correction is not None and self.correction.for_hand(hand) is not None
@@ -170,6 +203,7 @@ class Pointer:
                 if mode == self.primary:
                     self.last_smoothed[hand] = smoothed
                 valid = smoothed is not None
+                cov = self._covariance(mode, hit, filt, corrected, decoded.intr) if valid else None
                 reason = "ok" if valid else hit.reason if hit.reason != "ok" else "filling filter"
                 out.append(
                     PointedPoint(
@@ -203,6 +237,9 @@ class Pointer:
                         stamp=now,
                         filter=f"{filt.name}+correction" if corrected else filt.name,
                         mode=mode,
+                        ray=self.p.ray if mode == "deixis" else "shoulder_wrist",
+                        covariance=cov,
+                        bias_sigma_m=None if cov is None else self.p.uncertainty.bias_sigma_m,
                     )
                 )
             if mode == self.primary:

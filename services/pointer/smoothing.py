@@ -1,7 +1,8 @@
 """Temporal filters for a hand's pointed point: the reference's moving average, and One Euro.
 
 Both are per hand, fed once per frame with the frame's point or None (a miss), and say whether
-their output is valid. Pure: time comes in as an argument.
+their output is valid; `held()` gives the raw hits the output stands on, for the point's
+uncertainty (services/pointer/uncertainty.py). Pure: time comes in as an argument.
 """
 
 from __future__ import annotations
@@ -24,6 +25,10 @@ class PointFilter(Protocol):
         ...
 
     def reset(self) -> None: ...
+
+    def held(self) -> list[FloatArray]:
+        """The raw hits the current output averages (their spread is measured noise)."""
+        ...
 
 
 class MovingAverage:
@@ -55,6 +60,9 @@ class MovingAverage:
         self._window.clear()
         self._misses = 0
 
+    def held(self) -> list[FloatArray]:
+        return list(self._window)
+
 
 def _alpha(cutoff_hz: float, dt: float) -> float:
     tau = 1.0 / (2.0 * math.pi * cutoff_hz)
@@ -64,7 +72,9 @@ def _alpha(cutoff_hz: float, dt: float) -> float:
 class OneEuro:
     """One Euro filter (Casiez et al., CHI 2012): little lag when moving, little jitter when still.
 
-    Output is valid from the first hit; `max_misses` consecutive misses reset it.
+    Output is valid from the first hit; `max_misses` consecutive misses reset it. It holds no
+    window, so `held()` is its last `recent` hits (an approximation of what it averages: at rest
+    its low-pass averages more frames than that, so their spread / n errs on the wide side).
     """
 
     name = "one_euro"
@@ -75,7 +85,9 @@ class OneEuro:
         beta: float = 0.5,
         d_cutoff_hz: float = 1.0,
         max_misses: int = 10,
+        recent: int = 5,
     ) -> None:
+        self._recent: deque[FloatArray] = deque(maxlen=max(recent, 1))
         self._min_cutoff = min_cutoff_hz
         self._beta = beta
         self._d_cutoff = d_cutoff_hz
@@ -87,6 +99,10 @@ class OneEuro:
         self._dx: FloatArray = np.zeros(3)
         self._t: float | None = None
         self._misses = 0
+        self._recent.clear()
+
+    def held(self) -> list[FloatArray]:
+        return list(self._recent) if self._x is not None else []
 
     def update(self, point: FloatArray | None, t: float) -> FloatArray | None:
         if point is None:
@@ -96,6 +112,7 @@ class OneEuro:
             return self._x
         self._misses = 0
         x = np.asarray(point, dtype=np.float64)
+        self._recent.append(x)
         if self._x is None or self._t is None or t <= self._t:
             self._x, self._t = x, t
             return x
@@ -115,8 +132,15 @@ class Passthrough:
 
     name = "none"
 
+    def __init__(self) -> None:
+        self._last: FloatArray | None = None
+
     def update(self, point: FloatArray | None, t: float) -> FloatArray | None:
-        return None if point is None else np.asarray(point, dtype=np.float64)
+        self._last = None if point is None else np.asarray(point, dtype=np.float64)
+        return self._last
 
     def reset(self) -> None:
-        return None
+        self._last = None
+
+    def held(self) -> list[FloatArray]:
+        return [] if self._last is None else [self._last]
