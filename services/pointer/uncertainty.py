@@ -23,10 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from services.geometry import Intrinsics, Plane, WorkplaneFrame, deproject, intersect_ray_plane
+from services.geometry import Intrinsics, Plane, WorkplaneFrame, deproject
 from services.geometry.workplane import camera_to_workplane
 from services.pointer.locate import Observation, behind_surface
-from services.pointer.rays import FULL_BEND_DEG, NEEDS, Ray, make_ray
+from services.pointer.rays import FULL_BEND_DEG, LINES, NEEDS
 
 FloatArray = NDArray[np.float64]
 
@@ -37,6 +37,15 @@ SCORE_FLOOR = 0.05
 STEP_OF_SIGMA = 0.1
 #: The four parameters of each used joint, in this order.
 PARAMS = ("u", "v", "z", "behind")
+#: Models too far from linear at real noise for the Jacobian alone: `blend`'s weight follows the
+#: elbow bend, an angle that folds at a straight arm and is capped at full bend. Measured
+#: against Monte Carlo, its Jacobian covariance is 1.2-1.8x too small at bends of 7-24 deg.
+#: These get a nonlinear correction from fixed draws (see `hit_covariance`).
+SAMPLED_MODELS = frozenset({"blend"})
+#: The fixed draws (antithetic pairs: odd moments cancel): the same every frame, so a point's
+#: covariance is a deterministic function of its observations.
+DRAWS = np.random.default_rng(20261217).standard_normal((512, 4 * 3))
+DRAWS = np.vstack([DRAWS, -DRAWS])
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,17 +127,43 @@ def hits_xy(
         u, v, z, behind = (vals[:, 4 * k + i] for i in range(4))
         surface = deproject(intr, np.column_stack([u, v]), z)
         points[j] = behind_surface(surface, behind)
-    origins = np.full((n, 3), np.nan)
-    throughs = np.full((n, 3), np.nan)
-    for r in range(n):
-        ray = make_ray(model, {j: points[j][r] for j in joints}, full_bend_deg)
-        if isinstance(ray, Ray):
-            origins[r], throughs[r] = ray.origin, ray.through
-    hits = intersect_ray_plane(origins, throughs, plane)
+    origins, throughs = rays_batch(model, points, full_bend_deg)
+    # intersect_ray_plane's test (t > 0, not parallel), without its per-ray reasons: N is large.
+    u = throughs - origins
+    with np.errstate(invalid="ignore", divide="ignore"):
+        denom = u @ plane.normal
+        t = -(origins @ plane.normal + plane.d) / denom
+        ok = (np.abs(denom) > 1e-6 * np.linalg.norm(u, axis=1)) & (t > 0.0) & np.isfinite(t)
     xy: FloatArray = np.full((n, 2), np.nan)
-    if hits.valid.any():
-        xy[hits.valid] = camera_to_workplane(frame, hits.points[hits.valid])[:, :2]
+    if ok.any():
+        hit = origins[ok] + t[ok, None] * u[ok]
+        xy[ok] = camera_to_workplane(frame, hit)[:, :2]
     return xy
+
+
+def rays_batch(
+    model: str, points: Mapping[str, FloatArray], full_bend_deg: float = FULL_BEND_DEG
+) -> tuple[FloatArray, FloatArray]:
+    """`make_ray` over (N, 3) arrays of joints at once: (origins, throughs), (N, 3) each.
+    The same arithmetic as services/pointer/rays.py, vectorised (a test holds them equal)."""
+    if model in LINES:
+        o, t = LINES[model]
+        return points[o], points[t]
+    s, e, w = points["shoulder"], points["elbow"], points["wrist"]
+    upper, fore = e - s, w - e
+    nu = np.linalg.norm(upper, axis=1)
+    nf = np.linalg.norm(fore, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = np.einsum("ij,ij->i", upper, fore) / (nu * nf)
+        bend = np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+        k = np.where((nu < 1e-6) | (nf < 1e-6), 0.0, np.clip(bend / full_bend_deg, 0.0, 1.0))
+        ls, lf = np.linalg.norm(w - s, axis=1), np.linalg.norm(w - e, axis=1)
+        d = (1.0 - k)[:, None] * (w - s) / ls[:, None] + k[:, None] * (w - e) / lf[:, None]
+        nd = np.linalg.norm(d, axis=1)
+        origin = w - d / nd[:, None]
+    plain = (ls < 1e-9) | (lf < 1e-9) | ~(nd >= 1e-9)
+    origin[plain] = s[plain]
+    return origin, w
 
 
 def hit_covariance(
@@ -159,7 +194,32 @@ def hit_covariance(
         return None
     jac = (xy[0::2] - xy[1::2]).T / (2.0 * steps)  # (2, active)
     cov = (jac * par.sigmas[active] ** 2) @ jac.T
+    if model in SAMPLED_MODELS:
+        cov = cov + _nonlinear_part(model, par, jac, active, intr, plane, frame, full_bend_deg)
     return psd(cov)
+
+
+def _nonlinear_part(
+    model: str,
+    par: Parameters,
+    jac: FloatArray,
+    active: NDArray[np.intp],
+    intr: Intrinsics,
+    plane: Plane,
+    frame: WorkplaneFrame,
+    full_bend_deg: float,
+) -> FloatArray:
+    """What the linearisation misses, from the fixed draws with the linear map as a control
+    variate: cov(f(x + d)) - cov(J d) over the same draws. The two share their sampling noise
+    wherever f is near linear, so 1024 draws measure the difference well."""
+    delta = DRAWS[:, : par.values.size] * par.sigmas
+    xy = hits_xy(model, par.joints, par.values + delta, intr, plane, frame, full_bend_deg)
+    ok = np.all(np.isfinite(xy), axis=1)
+    if ok.sum() < len(xy) // 2:
+        return np.zeros((2, 2))
+    lin = delta[ok][:, active] @ jac.T
+    diff: FloatArray = np.cov(xy[ok], rowvar=False) - np.cov(lin, rowvar=False)
+    return diff
 
 
 def window_covariance(hits_xy: FloatArray) -> FloatArray:

@@ -1,0 +1,111 @@
+"""deixis mode casts the `pointer.ray` model: each model's hit where its joints' line meets the
+table, a missing joint is a miss that names it (no other ray stands in), and the workspace and
+below-the-table checks hold for every model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from services.pointer.locate import HandHit, locate_hands
+from services.pointer.rays import RAY_MODELS
+from services.workspace.model import WorkspaceModel
+from tests.helpers.pointer_scene import CORNERS, INTR, depth_with, person_at
+
+# A right arm over the table z = 1.2 (camera frame), elbow bent 48 deg (past blend's full bend).
+BENT = {
+    "shoulder": np.array([0.05, -0.25, 0.6]),
+    "elbow": np.array([0.0, -0.09, 0.76]),
+    "wrist": np.array([0.1, -0.02, 0.9]),
+    "index": np.array([0.14, 0.0, 0.93]),
+    "eye": np.array([0.0, -0.2, 0.5]),
+}
+LINE = {
+    "shoulder_wrist": ("shoulder", "wrist"),
+    "elbow_wrist": ("elbow", "wrist"),
+    "shoulder_index": ("shoulder", "index"),
+    "eye_index": ("eye", "index"),
+}
+
+
+def on_table(o: np.ndarray, t: np.ndarray, z: float = 1.2) -> np.ndarray:
+    """Where the line from o through t meets the plane z (worked out here, not by the code)."""
+    hit: np.ndarray = o + (z - o[2]) / (t[2] - o[2]) * (t - o)
+    return hit
+
+
+def locate(
+    joints: dict[str, np.ndarray],
+    ray: str,
+    depth: np.ndarray | None = None,
+    ws: WorkspaceModel | None = None,
+    max_below_m: float | None = None,
+) -> HandHit:
+    named = {f"right_{j}": p for j, p in joints.items()}
+    return locate_hands(
+        person_at(named),
+        ["right"],
+        depth_with(named) if depth is None else depth,
+        0.001,
+        INTR,
+        ws or WorkspaceModel.from_corners("cam0", CORNERS),
+        0.3,
+        5,
+        None,
+        ray,
+        max_below_m,
+    )["right"]
+
+
+@pytest.mark.parametrize("model", RAY_MODELS)
+def test_each_ray_model_hits_where_its_line_meets_the_table(model: str) -> None:
+    hit = locate(BENT, model)
+    # blend past full bend follows the forearm alone: the elbow->wrist line.
+    o, t = LINE["elbow_wrist" if model == "blend" else model]
+    expected = on_table(BENT[o], BENT[t])
+    assert hit.reason == "ok" and hit.ray == model and hit.point is not None
+    assert np.linalg.norm(hit.point - expected) < 0.01
+    others = [on_table(BENT[a], BENT[b]) for m, (a, b) in LINE.items() if (a, b) != (o, t)]
+    assert all(float(np.linalg.norm(hit.point - e)) > 0.03 for e in others)
+
+
+def test_blend_of_a_straight_arm_is_the_shoulder_wrist_line() -> None:
+    straight = dict(BENT, elbow=(BENT["shoulder"] + BENT["wrist"]) / 2)
+    hit = locate(straight, "blend")
+    expected = on_table(BENT["shoulder"], BENT["wrist"])
+    assert hit.reason == "ok" and hit.point is not None
+    assert np.linalg.norm(hit.point - expected) < 0.01
+
+
+def test_a_missing_joint_names_itself_and_no_other_ray_stands_in() -> None:
+    coco = {j: BENT[j] for j in ("shoulder", "elbow", "wrist")}
+    no_elbow = {j: BENT[j] for j in ("shoulder", "wrist")}
+    for model in ("elbow_wrist", "blend"):
+        hit = locate(no_elbow, model)
+        assert hit.reason == "no_keypoint: elbow" and hit.point is None
+        assert hit.shoulder is not None and hit.wrist is not None
+    assert locate(coco, "eye_index").reason == "no_keypoint: eye and index"
+    assert locate(coco, "shoulder_index").reason == "no_keypoint: index"
+    assert locate(coco, "shoulder_wrist").reason == "ok"
+    # The elbow is detected but the depth camera has a hole there.
+    named = {f"right_{j}": p for j, p in coco.items()}
+    depth = depth_with(named)
+    u, v = (round(x) for x in (320 + 500 * BENT["elbow"][0] / 0.76, 240 - 500 * 0.09 / 0.76))
+    depth[v - 6 : v + 7, u - 6 : u + 7] = 0
+    assert locate(coco, "elbow_wrist", depth=depth).reason == "no_depth: elbow"
+    assert locate(coco, "shoulder_wrist", depth=depth).reason == "ok"
+
+
+@pytest.mark.parametrize("model", RAY_MODELS)
+def test_workspace_and_below_table_checks_hold_for_every_model(model: str) -> None:
+    # The same table plane, its workspace 0.9 m to the side: every line meets it outside.
+    aside = WorkspaceModel.from_corners("cam0", CORNERS - np.array([0.9, 0.0, 0.0]))
+    assert locate(BENT, model, ws=aside).reason == "outside workspace"
+    # The hand under the table top: the arm passes through it, which is no pointing.
+    under = {j: p + np.array([0.0, 0.0, 0.42]) for j, p in BENT.items()}
+    under["shoulder"] = BENT["shoulder"] + np.array([0.0, 0.0, 0.42 - 0.3])
+    under["eye"] = BENT["eye"] + np.array([0.0, 0.0, 0.3])
+    far = "index knuckle" if model.endswith("_index") else "wrist"
+    hit = locate(under, model, max_below_m=0.05)
+    assert hit.reason == f"{far} below table", hit.reason
+    assert locate(under, model, max_below_m=1.0).reason != f"{far} below table"
