@@ -21,7 +21,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,7 +43,9 @@ from lab.evaluate.stats import summarize
 from lab.evaluate.toml_literal import override
 from schemas.base import Point3
 from schemas.camera import Frame
+from schemas.pointer import PointedPoint
 from schemas.pose import People2D
+from schemas.sim import SimTruth
 from services.camera.sources.synthetic import SyntheticSource, truth_message
 from services.geometry.intrinsics import intrinsics_of
 from services.pointer.service import Pointer, _FrameDecoded
@@ -104,12 +106,17 @@ class RayMiss:
 
 
 def run(
-    settings: Settings, gestures: Sequence[Gesture], samples: int, skip: bool = True
+    settings: Settings,
+    gestures: Sequence[Gesture],
+    samples: int,
+    skip: bool = True,
+    on_point: Callable[[PointedPoint, SimTruth], None] | None = None,
 ) -> tuple[SimSampler, dict[int, RayMiss], dict[tuple[str, int], JointError]]:
     """Render, detect and point frame by frame until every gesture has its samples.
 
     With ``skip`` a gesture's remaining frames are skipped once every mode has its N samples;
     the next gesture starts at its rest pause, whose misses empty the filters as in a full run.
+    `on_point` sees every PointedPoint beside its own frame's truth (lab/uncertainty_check.py).
     """
     cam = settings.camera
     source = SyntheticSource(settings.sim, cam.id, cam.width, cam.height, cam.fps)
@@ -158,6 +165,8 @@ def run(
         sampler.add_truth(truth)
         for point in pointer.process(msg, _FrameDecoded(frame, depth_array(frame.depth), intr)):
             sampler.add_point(point)
+            if on_point is not None:
+                on_point(point, truth)
             if truth.phase != "holding" or point.hand != truth.hand:
                 continue
             if point.shoulder is not None and point.wrist is not None:
