@@ -156,7 +156,7 @@ def run(
             stamp=stamp,
             width=info.width,
             height=info.height,
-            layout="coco17",
+            layout=backend.layout,
             backend=backend.name,
             inference_ms=0.0,
             people=people,
