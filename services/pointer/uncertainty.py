@@ -44,7 +44,7 @@ PARAMS = ("u", "v", "z", "behind")
 SAMPLED_MODELS = frozenset({"blend"})
 #: The fixed draws (antithetic pairs: odd moments cancel): the same every frame, so a point's
 #: covariance is a deterministic function of its observations.
-DRAWS = np.random.default_rng(20261217).standard_normal((512, 4 * 3))
+DRAWS = np.random.default_rng(20261217).standard_normal((256, 4 * 3))
 DRAWS = np.vstack([DRAWS, -DRAWS])
 
 
@@ -211,7 +211,7 @@ def _nonlinear_part(
 ) -> FloatArray:
     """What the linearisation misses, from the fixed draws with the linear map as a control
     variate: cov(f(x + d)) - cov(J d) over the same draws. The two share their sampling noise
-    wherever f is near linear, so 1024 draws measure the difference well."""
+    wherever f is near linear, so 512 draws measure the difference well."""
     delta = DRAWS[:, : par.values.size] * par.sigmas
     xy = hits_xy(model, par.joints, par.values + delta, intr, plane, frame, full_bend_deg)
     ok = np.all(np.isfinite(xy), axis=1)
