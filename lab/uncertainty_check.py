@@ -47,12 +47,9 @@ def _cov(p: PointedPoint) -> np.ndarray | None:
 
 def share_inside(errors: np.ndarray, covs: np.ndarray, bias2: np.ndarray, b: float) -> float:
     """Share of errors inside the 95 % ellipse when the bias part is b^2 I instead of bias2."""
-    eye = np.eye(2)
-    d2 = [
-        mahalanobis2(e, c - bb * eye + b * b * eye)
-        for e, c, bb in zip(errors, covs, bias2, strict=True)
-    ]
-    return float(np.mean(np.asarray(d2) <= CHI2_95))
+    c = covs + (b * b - bias2 + 1e-12)[:, None, None] * np.eye(2)  # never singular
+    d2 = np.einsum("ni,ni->n", errors, np.linalg.solve(c, errors[:, :, None])[:, :, 0])
+    return float(np.mean(d2 <= CHI2_95))
 
 
 def bias_for(errors: np.ndarray, covs: np.ndarray, bias2: np.ndarray, target: float) -> float:
