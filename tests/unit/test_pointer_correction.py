@@ -171,3 +171,45 @@ def test_pointer_applies_the_correction_to_deixis_mode_only(tmp_path: Path) -> N
     assert got[("reference", "right")].point == ref[("reference", "right")].point
     with pytest.raises(SettingsError, match="correction_file"):
         Pointer(load_settings(overrides=[f"pointer.correction_file={tmp_path / 'nope.json'}"]), ws)
+
+
+def test_a_table_map_stretches_the_points_covariance_as_it_stretches_the_point(
+    tmp_path: Path,
+) -> None:
+    """A correction that scales x by 1.5 scales the covariance's noise part (all but the bias
+    prior's b^2 I, which is the map's output error, not its input's) by 1.5^2 in x."""
+    ws = WorkspaceModel.from_corners("cam0", CORNERS)
+    stretch = PointingCorrection(
+        {"right": HandCorrection(np.array([[1.5, 0.0, -0.1], [0.0, 1.0, 0.0]]))}, {}
+    )
+    path = tmp_path / "corr.json"
+    path.write_text(json.dumps(stretch.to_json()))
+    pointer = Pointer(load_settings(overrides=[f"pointer.correction_file={path}"]), ws)
+    plain = Pointer(load_settings(), ws)
+    shoulder = np.array([0.0, -0.2, 0.6])
+    target = np.array([0.1, 0.1, 1.2 + 0.02])
+    rng = np.random.default_rng(3)
+    for seq in range(6):  # a wrist that trembles, so the window has a spread
+        wrist = shoulder + 0.5 * (target - shoulder) + rng.normal(0.0, 0.004, 3)
+        pts = {"right_shoulder": shoulder, "right_wrist": wrist}
+        people = People2D(
+            camera_id="cam0",
+            frame_seq=seq,
+            frame_stamp=100.0 + seq / 30,
+            stamp=100.0 + seq / 30,
+            width=640,
+            height=480,
+            people=[person_at(pts)],
+            backend="simulated",
+            inference_ms=1.0,
+        )
+        depth = depth_with(pts)
+        mine = {m.hand: m for m in pointer.process(people, decoded_frame(depth, seq))}["right"]
+        base = {m.hand: m for m in plain.process(people, decoded_frame(depth, seq))}["right"]
+    assert mine.covariance is not None and base.covariance is not None
+    b2 = base.bias_sigma_m**2  # type: ignore[operator]
+    assert base.covariance.xx - b2 > 1e-7  # a noise part to stretch (over (0.3 mm)^2)
+    assert mine.bias_sigma_m == base.bias_sigma_m
+    assert mine.covariance.xx - b2 == pytest.approx(2.25 * (base.covariance.xx - b2), rel=1e-6)
+    assert mine.covariance.yy - b2 == pytest.approx(base.covariance.yy - b2, rel=1e-6)
+    assert mine.covariance.xy == pytest.approx(1.5 * base.covariance.xy, rel=1e-6, abs=1e-15)
