@@ -399,7 +399,9 @@ def summary_of(opts: Options, outcome: Outcome, wall_s: float) -> dict[str, Any]
         "deixis": body["deixis"],
         **{k: v for k, v in body.items() if k.startswith("ratio_")},
         "deixis_corrected": corrected_loo(outcome.gestures, outcome.samples, ref_means),
-        "rays": rays_summary(outcome.gestures, outcome.samples),
+        "rays": rays_summary(
+            outcome.gestures, outcome.samples, joint_depth_m=s.pointer.joint_depth_m.as_map()
+        ),
         "protocol": "accuracy",
         "source": opts.source,
         "seed": s.sim.seed if s.camera.source == "synthetic" else None,

@@ -11,6 +11,9 @@ Every ray is scored on the same frames: those whose own shoulder->wrist hit deix
 sample has a `raw_point`). A smoothed point stays valid through a few missed frames, and their
 keypoints, which deixis refused, would otherwise count against one ray and not another.
 Recomputed hits are not tested against the workspace polygon, unlike the published point.
+The `_surface` rays are the same models through the joints as the camera saw them: the
+pointer's push back to the joint centre (`pointer.joint_depth_m`, along each viewing ray) undone,
+so one run says what the push back does on the same frames.
 
 Pure numpy, no I/O.
 """
@@ -27,6 +30,7 @@ from lab.evaluate.accuracy import ROLES, Gesture, RayPoints, Sample, SampleKey, 
 from lab.evaluate.stats import summarize
 from services.geometry import GeometryError, Plane, fit_plane, intersect_ray_plane
 from services.pointer.rays import Ray, make_ray
+from settings.pointer import JointDepth
 
 #: Each ray by name: the `pointer.ray` model it is, or (origin, through) fields of RayPoints.
 RAYS: dict[str, str | tuple[str, str]] = {
@@ -38,13 +42,32 @@ RAYS: dict[str, str | tuple[str, str]] = {
     "eye_wrist": ("eye", "wrist"),
     "shoulder_fingertip": "shoulder_fingertip",
     "eye_fingertip": "eye_fingertip",
+    "shoulder_wrist_surface": "shoulder_wrist",
+    "shoulder_fingertip_surface": "shoulder_fingertip",
 }
+#: The rays through the joints' visible surface: RAYS names whose joints are not pushed back.
+SURFACE_RAYS = frozenset(n for n in RAYS if n.endswith("_surface"))
+
+
+def to_surface(point: Vec | None, depth_m: float) -> Vec | None:
+    """A pushed-back camera-frame joint moved `depth_m` back toward the camera along its own
+    viewing ray: where the camera saw it (the inverse of locate.behind_surface)."""
+    if point is None:
+        return None
+    rng = float(np.linalg.norm(point))
+    if rng <= depth_m:
+        return None
+    out: Vec = point * (1.0 - depth_m / rng)
+    return out
+
+
 #: Points beyond shoulder and wrist: without any of them there is nothing new to measure.
 EXTRA_POINTS = ("elbow", "index_knuckle", "eye")
 
 
-def ray_of(name: str, p: RayPoints) -> Ray | None:
-    """Ray `name` (a key of RAYS) through one sample's points, None when it lacks them."""
+def ray_of(name: str, p: RayPoints, joint_depth_m: Mapping[str, float] | None = None) -> Ray | None:
+    """Ray `name` (a key of RAYS) through one sample's points, None when it lacks them.
+    `joint_depth_m`: the push back the pointer applied (default: its default), for `_surface`."""
     spec = RAYS[name]
     if isinstance(spec, tuple):
         o, t = getattr(p, spec[0]), getattr(p, spec[1])
@@ -56,6 +79,9 @@ def ray_of(name: str, p: RayPoints) -> Ray | None:
         "index": p.index_knuckle,
         "eye": p.eye,
     }
+    if name in SURFACE_RAYS:
+        depth = JointDepth().as_map() if joint_depth_m is None else joint_depth_m
+        joints = {j: to_surface(v, depth.get(j, 0.0)) for j, v in joints.items()}
     ray = make_ray(spec, joints)
     return ray if isinstance(ray, Ray) else None
 
@@ -88,9 +114,14 @@ def _stats(errors: Sequence[float]) -> dict[str, Any]:
     }
 
 
-def ray_hits(points: Sequence[RayPoints], plane: Plane, name: str) -> tuple[list[int], np.ndarray]:
+def ray_hits(
+    points: Sequence[RayPoints],
+    plane: Plane,
+    name: str,
+    joint_depth_m: Mapping[str, float] | None = None,
+) -> tuple[list[int], np.ndarray]:
     """(indices into `points` that have the ray's points and hit forward, their hits (k, 3))."""
-    rays = [ray_of(name, p) for p in points]
+    rays = [ray_of(name, p, joint_depth_m) for p in points]
     have = [i for i, r in enumerate(rays) if r is not None]
     if not have:
         return [], np.zeros((0, 3))
@@ -103,7 +134,9 @@ def ray_hits(points: Sequence[RayPoints], plane: Plane, name: str) -> tuple[list
     return keep, hits.points[hits.valid]
 
 
-def role_rays(samples: Sequence[Sample], plane: Plane) -> dict[str, Any]:
+def role_rays(
+    samples: Sequence[Sample], plane: Plane, joint_depth_m: Mapping[str, float] | None = None
+) -> dict[str, Any]:
     """`{samples, raw, <ray>: {with_points, samples, mean/median/p95_error_m}}` for one hand.
 
     `with_points`: samples that had the ray's two points; `samples`: those whose ray hit the
@@ -118,11 +151,11 @@ def role_rays(samples: Sequence[Sample], plane: Plane) -> dict[str, Any]:
     ]
     out: dict[str, Any] = {"samples": len(kept), "raw": _stats(raw)}
     for name in RAYS:
-        idx, hits = ray_hits(points, plane, name)
+        idx, hits = ray_hits(points, plane, name, joint_depth_m)
         errors = [
             float(np.linalg.norm(h - kept[i].truth_camera)) for i, h in zip(idx, hits, strict=True)
         ]
-        with_points = sum(1 for p in points if ray_of(name, p) is not None)
+        with_points = sum(1 for p in points if ray_of(name, p, joint_depth_m) is not None)
         entry: dict[str, Any] = {"with_points": with_points, **_stats(errors)}
         if name == "shoulder_wrist":
             gaps = [
@@ -139,6 +172,7 @@ def rays_summary(
     gestures: Sequence[Gesture],
     samples: Mapping[SampleKey, Sequence[Sample]],
     mode: str = "deixis",
+    joint_depth_m: Mapping[str, float] | None = None,
 ) -> dict[str, Any] | None:
     """The summary's `rays`: the fitted plane, then per hand role each ray's errors.
 
@@ -171,7 +205,7 @@ def rays_summary(
         }
     }
     for name, got in by_role.items():
-        out[name] = role_rays(got, plane)
+        out[name] = role_rays(got, plane, joint_depth_m)
     return out
 
 

@@ -25,10 +25,11 @@ from lab.evaluate.accuracy import (
     sample_of,
 )
 from lab.evaluate.accuracy_cmd import REPORT_MODES, Options, Outcome, summary_of
-from lab.evaluate.rays import rays_summary, table_plane, target_truths
+from lab.evaluate.rays import ray_of, rays_summary, table_plane, target_truths
 from schemas.base import WORKPLANE_FRAME, Point3
 from schemas.pointer import PointedPoint
 from schemas.sim import SimTruth
+from services.pointer.locate import behind_surface
 from settings import load_settings
 
 # The table frame in the camera frame: origin, two axes along the table, and its normal.
@@ -288,3 +289,24 @@ def test_the_accuracy_summary_carries_rays_from_the_sampled_points(tmp_path: Pat
     text = markdown(summary, REPORT_MODES)
     assert "## Rays through other landmarks" in text
     assert "| dominant | eye_index_knuckle | 8/8 | 8.75 |" in text  # 1.5 * 5.83 cm
+
+
+def test_surface_rays_undo_the_push_back_on_the_same_points() -> None:
+    """`_surface` rays go through the joints as the camera saw them: each pushed-back joint
+    moved back toward the camera by its push back; with no push back they are the plain ray."""
+    shoulder, wrist = np.array([0.1, -0.3, 1.0]), np.array([0.2, -0.1, 1.1])
+    p = RayPoints(raw_point=None, shoulder=shoulder, wrist=wrist)
+    depth = {"shoulder": 0.04, "elbow": 0.035, "wrist": 0.025}
+    ray = ray_of("shoulder_wrist_surface", p, depth)
+    assert ray is not None
+    for seen, centre, d in ((ray.origin, shoulder, 0.04), (ray.through, wrist, 0.025)):
+        assert np.linalg.norm(centre) - np.linalg.norm(seen) == pytest.approx(d)
+        assert np.cross(seen, centre) == pytest.approx(np.zeros(3), abs=1e-12)  # same view ray
+        assert behind_surface(seen[None], np.array([d]))[0] == pytest.approx(centre)
+    plain = ray_of("shoulder_wrist", p, depth)
+    none = ray_of("shoulder_wrist_surface", p, {"shoulder": 0.0, "wrist": 0.0})
+    assert plain is not None and none is not None
+    assert none.origin == pytest.approx(plain.origin) and none.through == pytest.approx(
+        plain.through
+    )
+    assert ray_of("shoulder_fingertip_surface", p, depth) is None  # no elbow: no fingertip
