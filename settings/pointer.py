@@ -30,18 +30,26 @@ class ReferencePointerSettings(Section):
     max_misses: int = Field(default=10, ge=0, description="misses before the average resets")
 
 
+#: The joint centres' depth behind the visible surface by anthropometry (m), for a pose source
+#: whose keypoints are joint centres (`--set pointer.joint_depth_m.shoulder=0.04` ...).
+ANTHROPOMETRIC_JOINT_DEPTH_M = {"shoulder": 0.04, "elbow": 0.035, "wrist": 0.025}
+
+
 class JointDepth(Section):
     """deixis mode: how far a joint centre lies behind the surface the depth camera sees.
 
-    Anthropometry, not tuning: the glenohumeral centre sits about 4 cm under the front of the
-    shoulder (deltoid and humeral head); the wrist is about 5.5 x 4 cm across, so its centre is
-    about 2.5 cm deep; the elbow is about 7 cm across, so its centre is about 3.5 cm deep.
-    0 turns the push back off for that joint.
+    Anthropometry puts the glenohumeral centre about 4 cm under the front of the shoulder, the
+    wrist's about 2.5 cm and the elbow's about 3.5 cm deep (`ANTHROPOMETRIC_JOINT_DEPTH_M`). With
+    the sim's true joints as keypoints that push back is what makes deixis beat the reference;
+    with BlazePose in the loop it makes deixis lose: on the tuning sweep (seed 101, 6 scenarios)
+    the same frames' shoulder->wrist ray misses by a median 7.2 cm pushed back and 5.8 cm through
+    the seen surface (dominant hand; 7.0 / 7.1 non-dominant). The model's keypoints are not the
+    joint centres, so the default is off (0); set these for a pose source that gives centres.
     """
 
-    shoulder: float = Field(default=0.04, ge=0, le=0.15)
-    elbow: float = Field(default=0.035, ge=0, le=0.12)
-    wrist: float = Field(default=0.025, ge=0, le=0.1)
+    shoulder: float = Field(default=0.0, ge=0, le=0.15)
+    elbow: float = Field(default=0.0, ge=0, le=0.12)
+    wrist: float = Field(default=0.0, ge=0, le=0.1)
 
     def as_map(self) -> dict[str, float]:
         return {"shoulder": self.shoulder, "elbow": self.elbow, "wrist": self.wrist}
@@ -150,10 +158,11 @@ class UncertaintySettings(Section):
         description="how uncertain the push back of each joint centre (joint_depth_m) is: "
         "anthropometry varies by about a centimetre between people and clothes",
     )
-    # The lead sets this from the robustness sweep's residual per-scenario mean error; 3 cm is
-    # a starting prior (deixis's mean error on the default scenario is 2-5 cm per hand).
+    # From the tuning sweep (seed 101, BlazePose, the default ray through the seen surface): a
+    # median per-scenario mean radial error of 5.84 cm on the dominant hand; for a 2D Gaussian the
+    # mean radius is sigma * sqrt(pi / 2), so sigma = 4.7 cm.
     bias_sigma_m: float = Field(
-        default=0.03,
+        default=0.047,
         ge=0,
         le=1,
         description="the pointing model's systematic error (isotropic sigma, m, on the table): "

@@ -11,9 +11,10 @@ Every ray is scored on the same frames: those whose own shoulder->wrist hit deix
 sample has a `raw_point`). A smoothed point stays valid through a few missed frames, and their
 keypoints, which deixis refused, would otherwise count against one ray and not another.
 Recomputed hits are not tested against the workspace polygon, unlike the published point.
-The `_surface` rays are the same models through the joints as the camera saw them: the
-pointer's push back to the joint centre (`pointer.joint_depth_m`, along each viewing ray) undone,
-so one run says what the push back does on the same frames.
+The `_surface` rays are the same models through the joints as the camera saw them (the pointer's
+push back, `pointer.joint_depth_m` along each viewing ray, undone), the `_centre` rays through the
+joints pushed back to their anthropometric centres: one run says what the push back does on the
+same frames.
 
 Pure numpy, no I/O.
 """
@@ -30,7 +31,7 @@ from lab.evaluate.accuracy import ROLES, Gesture, RayPoints, Sample, SampleKey, 
 from lab.evaluate.stats import summarize
 from services.geometry import GeometryError, Plane, fit_plane, intersect_ray_plane
 from services.pointer.rays import Ray, make_ray
-from settings.pointer import JointDepth
+from settings.pointer import ANTHROPOMETRIC_JOINT_DEPTH_M, JointDepth
 
 #: Each ray by name: the `pointer.ray` model it is, or (origin, through) fields of RayPoints.
 RAYS: dict[str, str | tuple[str, str]] = {
@@ -44,20 +45,33 @@ RAYS: dict[str, str | tuple[str, str]] = {
     "eye_fingertip": "eye_fingertip",
     "shoulder_wrist_surface": "shoulder_wrist",
     "shoulder_fingertip_surface": "shoulder_fingertip",
+    "shoulder_wrist_centre": "shoulder_wrist",
+    "shoulder_fingertip_centre": "shoulder_fingertip",
 }
-#: The rays through the joints' visible surface: RAYS names whose joints are not pushed back.
-SURFACE_RAYS = frozenset(n for n in RAYS if n.endswith("_surface"))
+#: Rays through re-placed joints: the push back the pointer applied undone (the surface the
+#: camera saw), then `_centre` pushes them to the anthropometric joint centres.
+JOINT_PLACEMENT: dict[str, Mapping[str, float]] = {
+    "_surface": {},
+    "_centre": ANTHROPOMETRIC_JOINT_DEPTH_M,
+}
 
 
-def to_surface(point: Vec | None, depth_m: float) -> Vec | None:
-    """A pushed-back camera-frame joint moved `depth_m` back toward the camera along its own
-    viewing ray: where the camera saw it (the inverse of locate.behind_surface)."""
+def _placement(name: str) -> Mapping[str, float] | None:
+    for suffix, depth in JOINT_PLACEMENT.items():
+        if name.endswith(suffix):
+            return depth
+    return None
+
+
+def along_view(point: Vec | None, by_m: float) -> Vec | None:
+    """A camera-frame point moved `by_m` along its own viewing ray (negative: toward the
+    camera; locate.behind_surface for one point); None when that passes the camera."""
     if point is None:
         return None
     rng = float(np.linalg.norm(point))
-    if rng <= depth_m:
+    if rng + by_m <= 0.0:
         return None
-    out: Vec = point * (1.0 - depth_m / rng)
+    out: Vec = point * (1.0 + by_m / rng)
     return out
 
 
@@ -67,7 +81,8 @@ EXTRA_POINTS = ("elbow", "index_knuckle", "eye")
 
 def ray_of(name: str, p: RayPoints, joint_depth_m: Mapping[str, float] | None = None) -> Ray | None:
     """Ray `name` (a key of RAYS) through one sample's points, None when it lacks them.
-    `joint_depth_m`: the push back the pointer applied (default: its default), for `_surface`."""
+    `joint_depth_m`: the push back the pointer applied (default: its default), which the
+    `_surface` and `_centre` rays replace with their own."""
     spec = RAYS[name]
     if isinstance(spec, tuple):
         o, t = getattr(p, spec[0]), getattr(p, spec[1])
@@ -79,9 +94,12 @@ def ray_of(name: str, p: RayPoints, joint_depth_m: Mapping[str, float] | None = 
         "index": p.index_knuckle,
         "eye": p.eye,
     }
-    if name in SURFACE_RAYS:
-        depth = JointDepth().as_map() if joint_depth_m is None else joint_depth_m
-        joints = {j: to_surface(v, depth.get(j, 0.0)) for j, v in joints.items()}
+    wanted = _placement(name)
+    if wanted is not None:
+        applied = JointDepth().as_map() if joint_depth_m is None else joint_depth_m
+        joints = {
+            j: along_view(v, wanted.get(j, 0.0) - applied.get(j, 0.0)) for j, v in joints.items()
+        }
     ray = make_ray(spec, joints)
     return ray if isinstance(ray, Ray) else None
 

@@ -291,22 +291,30 @@ def test_the_accuracy_summary_carries_rays_from_the_sampled_points(tmp_path: Pat
     assert "| dominant | eye_index_knuckle | 8/8 | 8.75 |" in text  # 1.5 * 5.83 cm
 
 
-def test_surface_rays_undo_the_push_back_on_the_same_points() -> None:
-    """`_surface` rays go through the joints as the camera saw them: each pushed-back joint
-    moved back toward the camera by its push back; with no push back they are the plain ray."""
+def test_surface_and_centre_rays_replace_the_push_back_on_the_same_points() -> None:
+    """`_surface` rays go through the joints as the camera saw them (each joint moved back toward
+    the camera by the push back the pointer applied), `_centre` rays through the joints pushed
+    to their anthropometric centres, whatever the pointer applied."""
     shoulder, wrist = np.array([0.1, -0.3, 1.0]), np.array([0.2, -0.1, 1.1])
     p = RayPoints(raw_point=None, shoulder=shoulder, wrist=wrist)
-    depth = {"shoulder": 0.04, "elbow": 0.035, "wrist": 0.025}
-    ray = ray_of("shoulder_wrist_surface", p, depth)
+    applied = {"shoulder": 0.04, "elbow": 0.035, "wrist": 0.025}
+    ray = ray_of("shoulder_wrist_surface", p, applied)
     assert ray is not None
     for seen, centre, d in ((ray.origin, shoulder, 0.04), (ray.through, wrist, 0.025)):
         assert np.linalg.norm(centre) - np.linalg.norm(seen) == pytest.approx(d)
         assert np.cross(seen, centre) == pytest.approx(np.zeros(3), abs=1e-12)  # same view ray
         assert behind_surface(seen[None], np.array([d]))[0] == pytest.approx(centre)
-    plain = ray_of("shoulder_wrist", p, depth)
+    plain = ray_of("shoulder_wrist", p, applied)
     none = ray_of("shoulder_wrist_surface", p, {"shoulder": 0.0, "wrist": 0.0})
     assert plain is not None and none is not None
     assert none.origin == pytest.approx(plain.origin) and none.through == pytest.approx(
         plain.through
     )
-    assert ray_of("shoulder_fingertip_surface", p, depth) is None  # no elbow: no fingertip
+    # pushed back by the anthropometric depths, from a pointer that applied none or all of them
+    centre = ray_of("shoulder_wrist_centre", p, {})
+    assert centre is not None
+    assert np.linalg.norm(centre.origin) - np.linalg.norm(shoulder) == pytest.approx(0.04)
+    assert np.linalg.norm(centre.through) - np.linalg.norm(wrist) == pytest.approx(0.025)
+    same = ray_of("shoulder_wrist_centre", p, applied)
+    assert same is not None and same.origin == pytest.approx(shoulder)
+    assert ray_of("shoulder_fingertip_surface", p, applied) is None  # no elbow: no fingertip
