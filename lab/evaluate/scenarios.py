@@ -34,6 +34,7 @@ report on `REPORTING_SEED`.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -151,6 +152,34 @@ class Scenario:
         return base.model_copy(
             update={"seed": self.sim_seed, "operator": operator, "camera": camera}
         )
+
+
+#: The columns of `parameter_cells`, for a sweep report's per-scenario table.
+PARAMETER_COLUMNS: tuple[str, ...] = (
+    "hand",
+    "eye",
+    "height m",
+    "elbow deg",
+    "lean deg",
+    "facing deg",
+    "stance",
+    "camera",
+)
+
+
+def parameter_cells(p: Mapping[str, Any]) -> list[object]:
+    """A scenario's drawn parameters (`Scenario.parameters()`, as in the JSON) as table cells,
+    so every sweep's report describes its scenarios alike."""
+    return [
+        p["handedness"],
+        p["dominant_eye"],
+        f"{p['height_m']:.2f}",
+        f"{p['elbow_bend_deg']:.0f}",
+        f"{p['lean_deg']:.0f}",
+        f"{p['facing_deg']:+.0f}",
+        "({:.2f}, {:.2f})".format(*p["standing_position"]),
+        "({:.2f}, {:.2f}, {:.2f})".format(*p["camera_position"]),
+    ]
 
 
 def _u(rng: np.random.Generator, lo_hi: Vec2, digits: int) -> float:

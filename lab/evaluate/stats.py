@@ -1,4 +1,5 @@
-"""Error summaries of an evaluation: mean, median, standard deviation and 95th percentile.
+"""Error summaries of an evaluation: mean, median, standard deviation and 95th percentile; and
+the spread of one figure over a robustness sweep's scenarios.
 
 Pure numpy, no I/O. Distances are in metres. An empty sample has no statistics (None, which
 the results writers print as JSON null): a missing number must not look like a zero error.
@@ -6,8 +7,9 @@ the results writers print as JSON null): a missing number must not look like a z
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -69,3 +71,26 @@ def ratio(numerator: float | None, denominator: float | None) -> float | None:
     if numerator is None or denominator is None or denominator <= 0.0:
         return None
     return float(numerator / denominator)
+
+
+def spread(values: Sequence[tuple[int, float]]) -> dict[str, Any]:
+    """One figure over a sweep's scenarios, given as (scenario index, value): how many, the
+    median, p10 and p90 (linear interpolation, as `summarize`), and the lowest and highest with
+    the scenario of each (the first on a tie); None throughout without values."""
+    if not values:
+        return dict.fromkeys(
+            ("median", "p10", "p90", "min", "min_index", "max", "max_index"), None
+        ) | {"scenarios": 0}
+    v = np.array([x for _, x in values], dtype=float)
+    low = min(values, key=lambda iv: iv[1])
+    high = max(values, key=lambda iv: iv[1])
+    return {
+        "scenarios": len(values),
+        "median": float(np.median(v)),
+        "p10": float(np.percentile(v, 10)),
+        "p90": float(np.percentile(v, 90)),
+        "min": float(low[1]),
+        "min_index": int(low[0]),
+        "max": float(high[1]),
+        "max_index": int(high[0]),
+    }

@@ -17,7 +17,8 @@ import numpy as np
 
 from lab.evaluate.accuracy import ROLES
 from lab.evaluate.report import md_table, pct_text
-from lab.evaluate.scenarios import Scenario
+from lab.evaluate.scenarios import PARAMETER_COLUMNS, Scenario, parameter_cells
+from lab.evaluate.stats import spread
 
 MODES: tuple[str, ...] = ("reference", "deixis")
 
@@ -63,22 +64,13 @@ def mean_error(entry: Mapping[str, Any], mode: str, role: str) -> float | None:
 
 
 def _distribution(values: Sequence[tuple[int, float]]) -> dict[str, Any]:
-    if not values:
-        return {
-            "scenarios": 0,
-            "median_mean_error_m": None,
-            "p90_mean_error_m": None,
-            "worst_mean_error_m": None,
-            "worst_index": None,
-        }
-    e = np.array([v for _, v in values])
-    worst = max(values, key=lambda iv: iv[1])
+    s = spread(values)
     return {
-        "scenarios": len(values),
-        "median_mean_error_m": float(np.median(e)),
-        "p90_mean_error_m": float(np.percentile(e, 90)),
-        "worst_mean_error_m": worst[1],
-        "worst_index": worst[0],
+        "scenarios": s["scenarios"],
+        "median_mean_error_m": s["median"],
+        "p90_mean_error_m": s["p90"],
+        "worst_mean_error_m": s["max"],
+        "worst_index": s["max_index"],
     }
 
 
@@ -257,24 +249,12 @@ def markdown(result: Mapping[str, Any]) -> str:
     lines += ["## Per scenario", ""]
     srows: list[list[object]] = []
     for e in result["scenarios"]:
-        p = e["parameters"]
-        row = [
-            e["index"],
-            p["handedness"],
-            p["dominant_eye"],
-            f"{p['height_m']:.2f}",
-            f"{p['elbow_bend_deg']:.0f}",
-            f"{p['lean_deg']:.0f}",
-            f"{p['facing_deg']:+.0f}",
-            "({:.2f}, {:.2f})".format(*p["standing_position"]),
-            "({:.2f}, {:.2f}, {:.2f})".format(*p["camera_position"]),
-        ]
+        row = [e["index"], *parameter_cells(e["parameters"])]
         for role in roles:
             row += [_cm(mean_error(e, m, role)) for m in MODES]
         row.append(e["failed"] or ("" if e["complete"] else "short"))
         srows.append(row)
-    sheader = ["#", "hand", "eye", "height m", "elbow deg", "lean deg", "facing deg"]
-    sheader += ["stance", "camera"]
+    sheader = ["#", *PARAMETER_COLUMNS]
     for role in roles:
         sheader += [f"{role} {m}" for m in MODES]
     sheader.append("note")

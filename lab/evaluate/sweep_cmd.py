@@ -20,25 +20,15 @@ from lab.evaluate.accuracy import relevant_settings
 from lab.evaluate.accuracy_cmd import Options, _run, _say, options, summary_of
 from lab.evaluate.errors import EvaluationError, ProtocolError
 from lab.evaluate.report import dumps, write_json, write_markdown
-from lab.evaluate.scenarios import REPORTING_SEED, Scenario, ScenarioError, draw_scenarios
+from lab.evaluate.scenario_sweep import SweepOptions, run_scenarios, sweep_counts
+from lab.evaluate.scenarios import Scenario, ScenarioError, draw_scenarios
 from lab.evaluate.sweep import human, markdown, mean_error, scenario_entry, sweep_stats
 from settings import Settings, SettingsError, load_settings
 
 
-@dataclasses.dataclass(frozen=True)
-class SweepOptions:
-    scenarios: int
-    seed: int
-
-
 def sweep_options(args: argparse.Namespace) -> SweepOptions:
     """The sweep's own argument checks (raises ProtocolError saying what to fix)."""
-    n = int(args.scenarios)
-    if n < 1:
-        raise ProtocolError(f"--scenarios {args.scenarios}: draw at least 1 scenario")
-    seed = REPORTING_SEED if args.scenario_seed is None else int(args.scenario_seed)
-    if seed < 0:
-        raise ProtocolError(f"--scenario-seed {args.scenario_seed}: give a seed >= 0")
+    counts = sweep_counts(args)
     if args.source != "sim":
         raise ProtocolError(
             "--scenarios: the sweep draws simulated operators and cameras; it runs with "
@@ -53,13 +43,7 @@ def sweep_options(args: argparse.Namespace) -> SweepOptions:
             "--fit-correction: a correction belongs to one operator and camera; fit it on a "
             "single run (without --scenarios)"
         )
-    return SweepOptions(n, seed)
-
-
-def _overridden(user: list[str], scenario: Scenario) -> list[str]:
-    """The user's --set keys that every scenario sets again (the scenario's value wins)."""
-    mine = {o.partition("=")[0] for o in scenario.overrides()}
-    return sorted({o.partition("=")[0].strip() for o in user} & mine)
+    return counts
 
 
 def _brief(entry: dict[str, Any]) -> str:
@@ -102,23 +86,10 @@ def run_sweep(settings: Settings, args: argparse.Namespace) -> int:
     except (ProtocolError, ScenarioError) as exc:
         _say(str(exc))
         return 2
-    clash = _overridden(list(args.overrides), drawn[0])
-    if clash:
-        _say(f"--set {', '.join(clash)}: each scenario sets its own, which wins")
     started = time.monotonic()
-    entries: list[dict[str, Any]] = []
-    for sc in drawn:
-        _say(f"scenario {sc.index + 1}/{len(drawn)}: {sc.label()}")
-        entry, interrupted = _one(sc, base, args)
-        if interrupted:
-            _say("interrupted")
-            return 130
-        entries.append(entry)
-        took = time.monotonic() - started
-        if entry["failed"]:
-            _say(f"scenario {sc.index + 1}/{len(drawn)} failed: {entry['failed']}")
-        else:
-            _say(f"scenario {sc.index + 1}/{len(drawn)} done ({took:.0f} s in): {_brief(entry)}")
+    entries = run_scenarios(drawn, args.overrides, lambda sc: _one(sc, base, args), _brief, _say)
+    if entries is None:
+        return 130
     result: dict[str, Any] = {
         "scenarios": entries,
         "sweep": sweep_stats(entries, base.roles),
