@@ -11,17 +11,13 @@ does; `--wait-ambiguous` keeps deixis's default of waiting instead, so ambiguity
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from pathlib import Path
 from typing import Any
 
-from lab.evaluate.cell import MODES, decision_of, with_decision
+from lab.evaluate.cell import MODES, decision_of
 from lab.evaluate.report import (
     counts_text,
-    dumps,
     md_table,
-    out_dir,
     pct_text,
     speed_table,
     write_json,
@@ -30,28 +26,33 @@ from lab.evaluate.report import (
 from lab.evaluate.selection import (
     Round,
     RoundSpec,
+    SelectionPlan,
     Timing,
-    check_round,
-    play_rounds,
     protocol_timing,
+    run_single,
 )
 from lab.evaluate.selection_scoring import (
     BOLTS,
     MAX_SELECTIONS,
+    XY,
     board_centre,
     bolt_square,
     check_count,
+    check_hold,
     cm_key,
     max_side_m,
     parse_lengths_cm,
     summarise_pick,
 )
 from lab.evaluate.toml_literal import override
-from settings import Settings, load_settings
+from settings import Settings
 
 #: A small bolt as the default scene has them (diameter, diameter, height), metres.
 BOLT_SIZE_M = (0.018, 0.018, 0.035)
 BOLT_COLOR = (165, 165, 170)
+
+#: The bolts per side l (cm key): name -> workplane position.
+Layouts = dict[str, dict[str, XY]]
 
 
 def bolt_overrides(bolts: dict[str, tuple[float, float]]) -> list[str]:
@@ -70,36 +71,21 @@ def bolt_overrides(bolts: dict[str, tuple[float, float]]) -> list[str]:
     return [override("sim.objects", objects), override("sim.detections.enabled", True)]
 
 
-def _fail(message: str) -> int:
-    print(f"deixis evaluate pick: {message}", file=sys.stderr)
-    return 2
-
-
-def run_pick(settings: Settings, args: argparse.Namespace) -> int:
-    overrides = with_decision(args.overrides, getattr(args, "decision", None))
-    if overrides != args.overrides:
-        settings = load_settings(args.cell, overrides)
+def pick_plan(settings: Settings, args: argparse.Namespace) -> SelectionPlan[Layouts]:
+    """The pick run `args` ask for in `settings` (raises ValueError saying what to fix)."""
     board = settings.sim.board
     upper = max_side_m(board.width_m, board.height_m) * 100.0
     hold = getattr(args, "hold", None)
-    try:
-        sides = parse_lengths_cm(args.sides, "--sides", upper_cm=upper)
-        check_count(args.selections, "--selections", 1, MAX_SELECTIONS)
-        if hold is not None and not 0.0 < hold <= 30.0:
-            raise ValueError(f"--hold: {hold} s is out of range, give 0..30 s")
-    except ValueError as exc:
-        return _fail(str(exc))
+    sides = parse_lengths_cm(args.sides, "--sides", upper_cm=upper)
+    check_count(args.selections, "--selections", 1, MAX_SELECTIONS)
+    check_hold(hold)
     if settings.camera.source != "synthetic":
-        return _fail("the pick protocol runs in the simulated cell (camera.source = synthetic)")
-    try:
-        out = out_dir(args.out) if args.out else None
-    except NotADirectoryError as exc:
-        return _fail(str(exc))
+        raise ValueError("the pick protocol runs in the simulated cell (camera.source = synthetic)")
     timing = protocol_timing(settings, hold)
     centre = board_centre(board.width_m, board.height_m)
     layouts = {cm_key(side): bolt_square(side, centre) for side in sides}
     wait = bool(getattr(args, "wait_ambiguous", False))
-    specs = [
+    specs = tuple(
         RoundSpec(
             key=key,
             label=f"pick l={key} cm",
@@ -112,22 +98,16 @@ def run_pick(settings: Settings, args: argparse.Namespace) -> int:
             allow_ambiguous=not wait,
         )
         for key, bolts in layouts.items()
-    ]
-    for spec in specs:
-        check_round(args.cell, overrides, spec)  # SettingsError: exit 2 in main
-    t0 = time.monotonic()
-    rounds = play_rounds(args.cell, overrides, specs, "pick", "l", args.log_level)
-    if rounds is None:
-        return 1
-    results = pick_results(rounds, layouts, args.selections, timing, settings, not wait)
-    results["wall_time_s"] = time.monotonic() - t0
-    if out is not None:
-        _write(out, results, rounds)
-    print(_table(results), file=sys.stderr)
-    print(speed_table(results, MODES), file=sys.stderr)
-    if args.json:
-        print(dumps(results), flush=True)
-    return 0
+    )
+
+    def results(rounds: list[Round]) -> dict[str, Any]:
+        return pick_results(rounds, layouts, args.selections, timing, settings, not wait)
+
+    return SelectionPlan("pick", "l", specs, layouts, results)
+
+
+def run_pick(settings: Settings, args: argparse.Namespace) -> int:
+    return run_single(settings, args, pick_plan, _write, _table)
 
 
 def pick_results(
@@ -178,7 +158,7 @@ def _table(results: dict[str, Any]) -> str:
     return md_table(header, rows)
 
 
-def _write(out: Path, results: dict[str, Any], rounds: list[Round]) -> None:
+def _write(out: Path, results: dict[str, Any], rounds: list[Round], _layouts: Layouts) -> None:
     from lab.evaluate.selection_plots import (
         plot_pick_points,
         plot_success,

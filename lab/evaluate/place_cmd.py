@@ -11,17 +11,13 @@ that point from the area centre is reported in area units (distance / s).
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from pathlib import Path
 from typing import Any
 
-from lab.evaluate.cell import MODES, decision_of, with_decision
+from lab.evaluate.cell import MODES, decision_of
 from lab.evaluate.report import (
     counts_text,
-    dumps,
     md_table,
-    out_dir,
     pct_text,
     speed_table,
     write_json,
@@ -30,23 +26,27 @@ from lab.evaluate.report import (
 from lab.evaluate.selection import (
     Round,
     RoundSpec,
+    SelectionPlan,
     Timing,
-    check_round,
-    play_rounds,
     protocol_timing,
+    run_single,
 )
 from lab.evaluate.selection_scoring import (
     MAX_PLACES,
     MAX_SELECTIONS,
     SquareArea,
     check_count,
+    check_hold,
     cm_key,
     parse_lengths_cm,
     place_areas,
     summarise_place,
 )
 from lab.evaluate.toml_literal import override
-from settings import Settings, load_settings
+from settings import Settings
+
+#: The areas per size s (cm key).
+Layouts = dict[str, list[SquareArea]]
 
 
 def area_overrides(areas: list[SquareArea]) -> list[str]:
@@ -62,37 +62,22 @@ def area_overrides(areas: list[SquareArea]) -> list[str]:
     ]
 
 
-def _fail(message: str) -> int:
-    print(f"deixis evaluate place: {message}", file=sys.stderr)
-    return 2
-
-
-def run_place(settings: Settings, args: argparse.Namespace) -> int:
-    overrides = with_decision(args.overrides, getattr(args, "decision", None))
-    if overrides != args.overrides:
-        settings = load_settings(args.cell, overrides)
+def place_plan(settings: Settings, args: argparse.Namespace) -> SelectionPlan[Layouts]:
+    """The place run `args` ask for in `settings` (raises ValueError saying what to fix)."""
     board = settings.sim.board
     hold = getattr(args, "hold", None)
-    try:
-        check_count(args.places, "--places", 1, MAX_PLACES)
-        check_count(args.selections, "--selections", 1, MAX_SELECTIONS)
-        upper = min(board.width_m, board.height_m) * 100.0
-        sizes = parse_lengths_cm(args.sizes, "--sizes", upper_cm=upper)
-        layouts = {
-            cm_key(s): place_areas(s, args.places, board.width_m, board.height_m) for s in sizes
-        }
-        if hold is not None and not 0.0 < hold <= 30.0:
-            raise ValueError(f"--hold: {hold} s is out of range, give 0..30 s")
-    except ValueError as exc:
-        return _fail(str(exc))
+    check_count(args.places, "--places", 1, MAX_PLACES)
+    check_count(args.selections, "--selections", 1, MAX_SELECTIONS)
+    upper = min(board.width_m, board.height_m) * 100.0
+    sizes = parse_lengths_cm(args.sizes, "--sizes", upper_cm=upper)
+    layouts = {cm_key(s): place_areas(s, args.places, board.width_m, board.height_m) for s in sizes}
+    check_hold(hold)
     if settings.camera.source != "synthetic":
-        return _fail("the place protocol runs in the simulated cell (camera.source = synthetic)")
-    try:
-        out = out_dir(args.out) if args.out else None
-    except NotADirectoryError as exc:
-        return _fail(str(exc))
+        raise ValueError(
+            "the place protocol runs in the simulated cell (camera.source = synthetic)"
+        )
     timing = protocol_timing(settings, hold)
-    specs = [
+    specs = tuple(
         RoundSpec(
             key=key,
             label=f"place s={key} cm",
@@ -104,22 +89,16 @@ def run_place(settings: Settings, args: argparse.Namespace) -> int:
             protocol_overrides=tuple(area_overrides(areas)),
         )
         for key, areas in layouts.items()
-    ]
-    for spec in specs:
-        check_round(args.cell, overrides, spec)  # SettingsError: exit 2 in main
-    t0 = time.monotonic()
-    rounds = play_rounds(args.cell, overrides, specs, "place", "s", args.log_level)
-    if rounds is None:
-        return 1
-    results = place_results(rounds, layouts, args.selections, timing, settings)
-    results["wall_time_s"] = time.monotonic() - t0
-    if out is not None:
-        _write(out, results, rounds, layouts)
-    print(_table(results), file=sys.stderr)
-    print(speed_table(results, MODES), file=sys.stderr)
-    if args.json:
-        print(dumps(results), flush=True)
-    return 0
+    )
+
+    def results(rounds: list[Round]) -> dict[str, Any]:
+        return place_results(rounds, layouts, args.selections, timing, settings)
+
+    return SelectionPlan("place", "s", specs, layouts, results)
+
+
+def run_place(settings: Settings, args: argparse.Namespace) -> int:
+    return run_single(settings, args, place_plan, _write, _table)
 
 
 def place_results(
@@ -183,9 +162,7 @@ def _table(results: dict[str, Any]) -> str:
     return md_table(header, rows)
 
 
-def _write(
-    out: Path, results: dict[str, Any], rounds: list[Round], layouts: dict[str, list[SquareArea]]
-) -> None:
+def _write(out: Path, results: dict[str, Any], rounds: list[Round], layouts: Layouts) -> None:
     from lab.evaluate.selection_plots import (
         plot_place_offsets,
         plot_success,

@@ -11,6 +11,7 @@ are up and both modes publish points, until every target has its selections.
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import math
 import sys
@@ -18,11 +19,13 @@ import time
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, Literal
+from pathlib import Path
+from typing import Any, Generic, Literal, TypeVar
 
-from lab.evaluate.cell import MODES, EvalCell, snap_prefix
+from lab.evaluate.cell import MODES, EvalCell, snap_prefix, with_decision
 from lab.evaluate.errors import EvaluationError
 from lab.evaluate.holds import hold_seconds, pipeline_rate_hz
+from lab.evaluate.report import dumps, out_dir, speed_table
 from lab.evaluate.selection_scoring import Outcome
 from lab.evaluate.toml_literal import override
 from schemas import keys
@@ -50,6 +53,9 @@ ANSWER_GRACE_S = 10.0
 MIN_GOAL_TIMEOUT_S = 0.5
 
 _ACTIVE = ("raising", "settling", "holding", "lowering")
+
+#: A protocol's layouts per key (bolt positions, place areas).
+L = TypeVar("L")
 
 
 @dataclass(frozen=True, slots=True)
@@ -389,30 +395,113 @@ def _printer(
     return show
 
 
-def play_rounds(
+@dataclass(frozen=True, slots=True)
+class SelectionPlan(Generic[L]):
+    """One run of a protocol as one cell's settings make it: its rounds, the layouts they place
+    (`layouts`, per key), and how their outcomes become the summary. The sweep builds one per
+    scenario, from the scenario's settings, exactly as a single run builds its own."""
+
+    protocol: Literal["pick", "place"]
+    unit: str  # "l" or "s", for progress lines
+    specs: tuple[RoundSpec, ...]
+    layouts: L
+    results: Callable[[list[Round]], dict[str, Any]]
+
+    @property
+    def keys(self) -> list[str]:
+        return [spec.key for spec in self.specs]
+
+    def check(self, cell_file: str | None, user_overrides: Sequence[str]) -> None:
+        """Every round's settings load (SettingsError otherwise), before any cell starts."""
+        for spec in self.specs:
+            check_round(cell_file, user_overrides, spec)
+
+
+async def run_rounds(
     cell_file: str | None,
     user_overrides: Sequence[str],
-    specs: Sequence[RoundSpec],
-    protocol: str,
-    unit: str,
+    plan: SelectionPlan[Any],
     log_level: str | None = None,
-) -> list[Round] | None:
-    """Every round in turn, a line on stderr as each ends; None (said why) when one fails."""
+) -> list[Round]:
+    """Every round in turn, a line on stderr as each ends; EvaluationError when one fails."""
+    rounds = []
+    for spec in plan.specs:
+        rnd = await run_round(cell_file, user_overrides, spec, log_level=log_level)
+        print(
+            f"deixis evaluate {plan.protocol}: {plan.unit}={spec.key} cm done in "
+            f"{rnd.wall_time_s:.0f} s",
+            file=sys.stderr,
+            flush=True,
+        )
+        rounds.append(rnd)
+    return rounds
 
-    async def run_all() -> list[Round]:
-        rounds = []
-        for spec in specs:
-            rnd = await run_round(cell_file, user_overrides, spec, log_level=log_level)
-            print(
-                f"deixis evaluate {protocol}: {unit}={spec.key} cm done in {rnd.wall_time_s:.0f} s",
-                file=sys.stderr,
-                flush=True,
-            )
-            rounds.append(rnd)
-        return rounds
 
+def decided(settings: Settings, args: argparse.Namespace) -> tuple[Settings, list[str]]:
+    """The cell's settings and the user's overrides, with `--decision` (deixis's snap.decision)
+    after the user's `--set`s."""
+    overrides = with_decision(args.overrides, getattr(args, "decision", None))
+    if overrides != args.overrides:
+        settings = load_settings(args.cell, overrides)
+    return settings, overrides
+
+
+def play_plan(
+    cell_file: str | None,
+    user_overrides: Sequence[str],
+    plan: SelectionPlan[Any],
+    log_level: str | None = None,
+) -> tuple[dict[str, Any], list[Round]]:
+    """Check every round's settings (SettingsError), run them (EvaluationError when one fails),
+    and summarise: (the summary with its wall time, the rounds)."""
+    plan.check(cell_file, user_overrides)
+    t0 = time.monotonic()
+    rounds = asyncio.run(run_rounds(cell_file, user_overrides, plan, log_level))
+    results = plan.results(rounds)
+    results["wall_time_s"] = time.monotonic() - t0
+    return results, rounds
+
+
+def say(protocol: str, text: str) -> None:
+    print(f"deixis evaluate {protocol}: {text}", file=sys.stderr, flush=True)
+
+
+def prepare(
+    settings: Settings,
+    args: argparse.Namespace,
+    build: Callable[[Settings, argparse.Namespace], SelectionPlan[L]],
+) -> tuple[SelectionPlan[L], list[str], Path | None]:
+    """(the plan `build` makes of the arguments, the user's overrides with `--decision`, the
+    `--out` directory); ValueError or NotADirectoryError saying what to fix."""
+    settings, overrides = decided(settings, args)
+    plan = build(settings, args)
+    return plan, overrides, out_dir(args.out) if args.out else None
+
+
+def run_single(
+    settings: Settings,
+    args: argparse.Namespace,
+    build: Callable[[Settings, argparse.Namespace], SelectionPlan[L]],
+    write: Callable[[Path, dict[str, Any], list[Round], L], None],
+    table: Callable[[dict[str, Any]], str],
+) -> int:
+    """A single run as `deixis evaluate pick|place` makes it: the tables on stderr, `--json`
+    on stdout, `--out` written by `write`; 2 on bad arguments, 1 (said why) when a round
+    fails."""
     try:
-        return asyncio.run(run_all())
+        plan, overrides, out = prepare(settings, args, build)
+    except (ValueError, NotADirectoryError) as exc:
+        say(args.evaluate, str(exc))
+        return 2
+    try:
+        results, rounds = play_plan(args.cell, overrides, plan, args.log_level)
     except EvaluationError as exc:
-        print(f"deixis evaluate {protocol}: {exc}", file=sys.stderr)
-        return None
+        say(plan.protocol, str(exc))
+        return 1
+    if out is not None:
+        write(out, results, rounds, plan.layouts)
+    print(table(results), file=sys.stderr)
+    print(speed_table(results, MODES), file=sys.stderr)
+    if args.json:
+        print(dumps(results), flush=True)
+    return 0

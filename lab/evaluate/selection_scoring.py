@@ -62,6 +62,12 @@ def check_count(value: int, option: str, low: int, high: int) -> int:
     return value
 
 
+def check_hold(hold_s: float | None) -> None:
+    """`--hold S`, when given: a gesture holds for 0..30 s."""
+    if hold_s is not None and not 0.0 < hold_s <= 30.0:
+        raise ValueError(f"--hold: {hold_s} s is out of range, give 0..30 s")
+
+
 # --- layouts ------------------------------------------------------------------------------------
 
 
