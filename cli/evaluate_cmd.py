@@ -22,6 +22,23 @@ def _decision_arg(e: argparse.ArgumentParser) -> None:
     )
 
 
+def _scenario_args(e: argparse.ArgumentParser) -> None:
+    e.add_argument(
+        "--scenarios",
+        type=int,
+        default=None,
+        metavar="N",
+        help="sim: run the protocol on N drawn operators and cameras (the robustness sweep)",
+    )
+    e.add_argument(
+        "--scenario-seed",
+        type=int,
+        default=None,
+        metavar="S",
+        help="which scenarios --scenarios draws (default the reporting seed; tune on others)",
+    )
+
+
 def register(p: argparse.ArgumentParser) -> None:
     ev = p.add_subparsers(dest="evaluate", required=True, metavar="PROTOCOL")
     e = ev.add_parser("accuracy", help="10 board targets, N localized gestures per target and hand")
@@ -70,20 +87,7 @@ def register(p: argparse.ArgumentParser) -> None:
         default=None,
         help="sim: passes over the targets per hand (default 1; 3 with --online-correction)",
     )
-    e.add_argument(
-        "--scenarios",
-        type=int,
-        default=None,
-        metavar="N",
-        help="sim: run the protocol on N drawn operators and cameras (the robustness sweep)",
-    )
-    e.add_argument(
-        "--scenario-seed",
-        type=int,
-        default=None,
-        metavar="S",
-        help="which scenarios --scenarios draws (default the reporting seed; tune on others)",
-    )
+    _scenario_args(e)
     e = ev.add_parser("pick", help="four bolts in a square of side l; success rate per l")
     add_settings_args(e)
     e.add_argument("--sides", default="40,30,20,10,8,6,4,2", help="square sides l in cm")
@@ -99,6 +103,7 @@ def register(p: argparse.ArgumentParser) -> None:
     )
     e.add_argument("--json", action="store_true", help="print the summary JSON as the last line")
     e.add_argument("--out", default=None, help="write results.json, results.md and PNG plots here")
+    _scenario_args(e)
     e = ev.add_parser("place", help="square areas of side 20, 10, 5 cm; success rate and offset")
     add_settings_args(e)
     e.add_argument("--sizes", default="20,10,5", help="area sides in cm")
@@ -110,6 +115,7 @@ def register(p: argparse.ArgumentParser) -> None:
     )
     e.add_argument("--json", action="store_true", help="print the summary JSON as the last line")
     e.add_argument("--out", default=None, help="write results.json, results.md and PNG plots here")
+    _scenario_args(e)
     e = ev.add_parser(
         "pose", help="a pose backend against the simulation's keypoints, per keypoint and phase"
     )

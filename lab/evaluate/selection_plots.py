@@ -32,25 +32,35 @@ def _color(mode: str) -> str:
 def plot_success(
     path: Path,
     lengths_cm: Sequence[float],
-    rates: Mapping[str, Sequence[float]],
+    rates: Mapping[str, Sequence[float | None]],
     *,
     xlabel: str,
     title: str,
+    scenarios: Mapping[str, Sequence[Sequence[float | None]]] | None = None,
 ) -> Path:
-    """Success rate against a length (side l or area size), one line per mode."""
+    """Success rate against a length (side l or area size), one line per mode. A sweep gives
+    each scenario's rates per mode too (`scenarios`, thin lines) and its medians as `rates`:
+    the spread a single run hides."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
     order = sorted(range(len(lengths_cm)), key=lambda i: lengths_cm[i])
     xs = [lengths_cm[i] for i in order]
-    for mode, values in rates.items():
+
+    def pct(values: Sequence[float | None]) -> list[float]:
         ys = [values[i] for i in order]
+        return [100.0 * y if y is not None and math.isfinite(y) else math.nan for y in ys]
+
+    for mode, runs in (scenarios or {}).items():
+        for values in runs:
+            ax.plot(xs, pct(values), color=_color(mode), alpha=0.3, linewidth=0.9)
+    for mode, values in rates.items():
         ax.plot(
             xs,
-            [100.0 * y if y is not None and math.isfinite(y) else math.nan for y in ys],
+            pct(values),
             marker=MARKERS.get(mode, "o"),
             color=_color(mode),
-            label=mode,
-            linewidth=1.6,
+            label=mode if scenarios is None else f"{mode} median",
+            linewidth=1.6 if scenarios is None else 2.4,
             linestyle=LINES.get(mode, "-"),
             markerfacecolor=_color(mode) if mode == "deixis" else "none",
             markersize=7 if mode == "deixis" else 9,  # equal rates: both stay visible

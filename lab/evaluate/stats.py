@@ -7,7 +7,7 @@ the results writers print as JSON null): a missing number must not look like a z
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -94,3 +94,35 @@ def spread(values: Sequence[tuple[int, float]]) -> dict[str, Any]:
         "max": float(high[1]),
         "max_index": int(high[0]),
     }
+
+
+#: A scenario's figure for a mode and key (a hand, a side l); None when it has none.
+Figure = Callable[[Mapping[str, Any], str, str], float | None]
+
+
+def head_to_head(
+    entries: Sequence[Mapping[str, Any]],
+    keys: Sequence[str],
+    figure: Figure,
+    holds: Callable[[float, float], bool],
+) -> tuple[dict[str, float | None], dict[str, list[int]], dict[str, list[int]]]:
+    """Per key, over all the sweep's scenarios: (the share where `holds(deixis, reference)`,
+    the scenarios where it does not, those where either figure is missing). A missing figure
+    counts as not holding, so the share is never over the convenient scenarios only."""
+    share: dict[str, float | None] = {}
+    lost: dict[str, list[int]] = {}
+    unscored: dict[str, list[int]] = {}
+    for key in keys:
+        won = 0
+        lost[key], unscored[key] = [], []
+        for e in entries:
+            own, ref = figure(e, "deixis", key), figure(e, "reference", key)
+            if own is None or ref is None:
+                unscored[key].append(int(e["index"]))
+                lost[key].append(int(e["index"]))
+            elif holds(own, ref):
+                won += 1
+            else:
+                lost[key].append(int(e["index"]))
+        share[key] = won / len(entries) if entries else None
+    return share, lost, unscored

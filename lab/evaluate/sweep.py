@@ -18,7 +18,7 @@ import numpy as np
 from lab.evaluate.accuracy import ROLES
 from lab.evaluate.report import md_table, pct_text
 from lab.evaluate.scenarios import PARAMETER_COLUMNS, Scenario, parameter_cells
-from lab.evaluate.stats import spread
+from lab.evaluate.stats import head_to_head, spread
 
 MODES: tuple[str, ...] = ("reference", "deixis")
 
@@ -86,22 +86,7 @@ def sweep_stats(entries: Sequence[Mapping[str, Any]], roles: Sequence[str]) -> d
         for role in roles:
             got = [(int(e["index"]), mean_error(e, mode, role)) for e in entries]
             dist[mode][role] = _distribution([(i, v) for i, v in got if v is not None])
-    beats: dict[str, float | None] = {}
-    not_beaten: dict[str, list[int]] = {}
-    unscored: dict[str, list[int]] = {}
-    for role in roles:
-        won = 0
-        not_beaten[role], unscored[role] = [], []
-        for e in entries:
-            own, ref = mean_error(e, "deixis", role), mean_error(e, "reference", role)
-            if own is None or ref is None:
-                unscored[role].append(int(e["index"]))
-                not_beaten[role].append(int(e["index"]))
-            elif own < ref:
-                won += 1
-            else:
-                not_beaten[role].append(int(e["index"]))
-        beats[role] = won / n if n else None
+    beats, not_beaten, unscored = head_to_head(entries, roles, mean_error, lambda o, r: o < r)
     out: dict[str, Any] = {
         "scenarios": n,
         "failed": [int(e["index"]) for e in entries if e.get("failed")],
