@@ -164,8 +164,8 @@ def markdown(result: Mapping[str, Any]) -> str:
             f"# {protocol.capitalize()} protocol over drawn scenarios (simulated cell)",
             f"{sw['scenarios']} scenarios drawn with scenario seed {result['scenario_seed']} "
             "(the accuracy sweep's draws, `lab/evaluate/scenarios.py` documents the ranges), "
-            f"{len(sw['failed'])} failed; {result['selections_per_target']} selections per "
-            f"target in each, the full {protocol} protocol per scenario. A scenario's figure is "
+            f"{len(sw['failed'])} failed; the full {protocol} protocol in each, "
+            f"{result['selections_per_target']} selection(s) per target. A scenario's figure is "
             "its success rate; over the scenarios: median, p10, lowest and p90. deixis holds "
             "when its rate is >= the reference's; a scenario without both rates counts as not.",
             "## Over the scenarios",

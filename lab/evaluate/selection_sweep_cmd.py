@@ -92,8 +92,8 @@ def _write(out: Path, result: dict[str, Any], gestures: dict[int, list[dict[str,
         {m: [sw[f"{m}_median_success_rate"][k] for k in keys] for m in MODES},
         scenarios={m: [[success_rate(e, m, k) for k in keys] for e in ran] for m in MODES},
         xlabel=UNITS[protocol][1],
-        title=f"{protocol.capitalize()}: success rate per drawn scenario and the medians "
-        f"({len(ran)} of {sw['scenarios']} ran, scenario seed {result['scenario_seed']})",
+        title=f"{protocol.capitalize()}: success rate per drawn scenario (thin) and the medians\n"
+        f"{len(ran)} of {sw['scenarios']} scenarios ran, scenario seed {result['scenario_seed']}",
     )
 
 
