@@ -66,6 +66,32 @@ def last_json_line(text: str) -> dict[str, Any]:
     return out
 
 
+def run_two_scenario_sweep(
+    protocol: str, out: str, *args: str, env: dict[str, str] | None = None
+) -> tuple[dict[str, Any], float]:
+    """`deixis evaluate PROTOCOL --scenarios 2 ARGS --json --out OUT` on the simulated pose
+    backend, checked to have run both scenarios: (its JSON summary, the seconds it took)."""
+    started = time.monotonic()
+    result = run_deixis(
+        "evaluate",
+        protocol,
+        "--scenarios",
+        "2",
+        *args,
+        "--set",
+        "pose.backend=simulated",
+        "--json",
+        "--out",
+        out,
+        env=env,
+        timeout=300,
+    )
+    took = time.monotonic() - started
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "scenario 1/2:" in result.stderr and "scenario 2/2 done" in result.stderr
+    return last_json_line(result.stdout), took
+
+
 def wait_until(
     predicate: Callable[[], object], timeout: float = 10.0, interval: float = 0.05
 ) -> bool:

@@ -4,7 +4,6 @@ of service processes over real Zenoh, one side, one selection per bolt."""
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +11,7 @@ import pytest
 
 from lab.evaluate.scenarios import REPORTING_SEED, draw_scenarios
 from tests.helpers.net import Net
-from tests.helpers.processes import last_json_line, run_deixis
+from tests.helpers.processes import run_two_scenario_sweep
 
 pytestmark = pytest.mark.integration
 
@@ -23,28 +22,9 @@ def test_a_pick_sweep_of_two_scenarios_reports_each_and_their_spread(
     net: Net, tmp_path: Path
 ) -> None:
     out = tmp_path / "sweep"
-    started = time.monotonic()
-    result = run_deixis(
-        "evaluate",
-        "pick",
-        "--scenarios",
-        "2",
-        "--sides",
-        "10",
-        "--selections",
-        "1",
-        "--set",
-        "pose.backend=simulated",
-        "--json",
-        "--out",
-        str(out),
-        env=net.env,
-        timeout=300,
+    summary, took = run_two_scenario_sweep(
+        "pick", str(out), "--sides", "10", "--selections", "1", env=net.env
     )
-    took = time.monotonic() - started
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert "scenario 1/2:" in result.stderr and "scenario 2/2 done" in result.stderr
-    summary = last_json_line(result.stdout)
     assert summary["protocol"] == "pick" and summary["scenario_seed"] == REPORTING_SEED
     assert summary["sides_cm"] == [10.0] and summary["wall_time_s"] <= took
     drawn = draw_scenarios(2, REPORTING_SEED)
