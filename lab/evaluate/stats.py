@@ -1,4 +1,5 @@
-"""Error summaries of an evaluation: mean, median, standard deviation and 95th percentile.
+"""Error summaries of an evaluation: mean, median, standard deviation and 95th percentile; and
+the spread of one figure over a robustness sweep's scenarios.
 
 Pure numpy, no I/O. Distances are in metres. An empty sample has no statistics (None, which
 the results writers print as JSON null): a missing number must not look like a zero error.
@@ -6,8 +7,9 @@ the results writers print as JSON null): a missing number must not look like a z
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -69,3 +71,58 @@ def ratio(numerator: float | None, denominator: float | None) -> float | None:
     if numerator is None or denominator is None or denominator <= 0.0:
         return None
     return float(numerator / denominator)
+
+
+def spread(values: Sequence[tuple[int, float]]) -> dict[str, Any]:
+    """One figure over a sweep's scenarios, given as (scenario index, value): how many, the
+    median, p10 and p90 (linear interpolation, as `summarize`), and the lowest and highest with
+    the scenario of each (the first on a tie); None throughout without values."""
+    if not values:
+        return dict.fromkeys(
+            ("median", "p10", "p90", "min", "min_index", "max", "max_index"), None
+        ) | {"scenarios": 0}
+    v = np.array([x for _, x in values], dtype=float)
+    low = min(values, key=lambda iv: iv[1])
+    high = max(values, key=lambda iv: iv[1])
+    return {
+        "scenarios": len(values),
+        "median": float(np.median(v)),
+        "p10": float(np.percentile(v, 10)),
+        "p90": float(np.percentile(v, 90)),
+        "min": float(low[1]),
+        "min_index": int(low[0]),
+        "max": float(high[1]),
+        "max_index": int(high[0]),
+    }
+
+
+#: A scenario's figure for a mode and key (a hand, a side l); None when it has none.
+Figure = Callable[[Mapping[str, Any], str, str], float | None]
+
+
+def head_to_head(
+    entries: Sequence[Mapping[str, Any]],
+    keys: Sequence[str],
+    figure: Figure,
+    holds: Callable[[float, float], bool],
+) -> tuple[dict[str, float | None], dict[str, list[int]], dict[str, list[int]]]:
+    """Per key, over all the sweep's scenarios: (the share where `holds(deixis, reference)`,
+    the scenarios where it does not, those where either figure is missing). A missing figure
+    counts as not holding, so the share is never over the convenient scenarios only."""
+    share: dict[str, float | None] = {}
+    lost: dict[str, list[int]] = {}
+    unscored: dict[str, list[int]] = {}
+    for key in keys:
+        won = 0
+        lost[key], unscored[key] = [], []
+        for e in entries:
+            own, ref = figure(e, "deixis", key), figure(e, "reference", key)
+            if own is None or ref is None:
+                unscored[key].append(int(e["index"]))
+                lost[key].append(int(e["index"]))
+            elif holds(own, ref):
+                won += 1
+            else:
+                lost[key].append(int(e["index"]))
+        share[key] = won / len(entries) if entries else None
+    return share, lost, unscored
