@@ -56,7 +56,15 @@ UNPROVOKED = {
 SERVICES = {
     "camera": ("camera", ["run", "camera", "--set", 'sim.script.steps=[{target="T1"}]']),
     "pose": ("pose", ["run", "pose"]),
-    "pointer": ("pointer", ["run", "pointer", "--set", 'pointer.modes=["deixis","reference"]']),
+    # Online correction on, so the pointer subscribes to confirmations and the orchestrator
+    # publishes them (both declare those keys only when it is enabled).
+    "pointer": (
+        "pointer",
+        [
+            *("run", "pointer", "--set", 'pointer.modes=["deixis","reference"]'),
+            *("--set", "pointer.online_correction.enabled=true"),
+        ],
+    ),
     "snap": (
         "snap",
         ["run", "snap", "--set", 'snap.strategies=["speech-object","speech-location"]'],
@@ -66,7 +74,10 @@ SERVICES = {
         "run snap --name snap-reference --set snap.variant=reference "
         "--set snap.pointer_mode=reference".split(),
     ),
-    "orchestrator": ("orchestrator", ["run", "orchestrator"]),
+    "orchestrator": (
+        "orchestrator",
+        ["run", "orchestrator", "--set", "pointer.online_correction.enabled=true"],
+    ),
 }
 
 
