@@ -9,7 +9,7 @@ areas the mean may be.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 from schemas.action import Candidate, SelectionResult
 from schemas.base import WORKPLANE_FRAME, Point3
@@ -87,25 +87,19 @@ class GesturePlace(Strategy):
             )
             for i in j.order[:TOP_K]
         ]
-        return Selected(
-            SelectionResult(
-                strategy=self.name,
-                kind="area",
-                target_id=area.id,
-                target_name=area.name,
-                position=_point(*area.center),
-                gesture_point=_point(mx, my),
-                spread_m=run.spread_m,
-                distance_m=distance,
-                ambiguous=j.ambiguous,
-                confidence=min(1.0, j.best),
-                hand=out.hand,
-                candidates=candidates,
-                evidence_stamp=run.newest_stamp,
-                decision=out.kind,
-                samples=run.n,
-                stamp=evidence.now,
-            )
+        return self._selected(
+            area,
+            (mx, my),
+            distance,
+            evidence.now,
+            spread_m=run.spread_m,
+            hand=out.hand,
+            evidence_stamp=run.newest_stamp,
+            decision=out.kind,
+            samples=run.n,
+            ambiguous=j.ambiguous,
+            confidence=min(1.0, j.best),
+            candidates=candidates,
         )
 
     def _window(self, evidence: Evidence, areas: list[Area]) -> Decision:
@@ -119,6 +113,27 @@ class GesturePlace(Strategy):
         far = self._too_far(area, distance)
         if far is not None:
             return Waiting(far, st.count, st.spread_m)
+        return self._selected(
+            area,
+            (mx, my),
+            distance,
+            evidence.now,
+            spread_m=st.spread_m,
+            hand=p.hand,
+            evidence_stamp=p.newest,
+            decision="window",
+            samples=st.count,
+        )
+
+    def _selected(
+        self,
+        area: Area,
+        gesture_xy: tuple[float, float],
+        distance: float,
+        now: float,
+        **decided: Any,
+    ) -> Selected:
+        """The area selected, where the gesture was, and how each rule came to it."""
         return Selected(
             SelectionResult(
                 strategy=self.name,
@@ -126,13 +141,9 @@ class GesturePlace(Strategy):
                 target_id=area.id,
                 target_name=area.name,
                 position=_point(*area.center),
-                gesture_point=_point(mx, my),
-                spread_m=st.spread_m,
+                gesture_point=_point(*gesture_xy),
                 distance_m=distance,
-                hand=p.hand,
-                evidence_stamp=p.newest,
-                decision="window",
-                samples=st.count,
-                stamp=evidence.now,
+                stamp=now,
+                **decided,
             )
         )
