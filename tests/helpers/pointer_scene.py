@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from schemas.camera import CameraInfo, Frame
-from schemas.pose import BBox, Keypoint2D, Person2D
+from schemas.pose import BBox, Keypoint2D, People2D, Person2D
 from services.geometry import Intrinsics, project
 from services.pointer.service import _FrameDecoded
 from services.runtime.images import depth_image, rgb_image
@@ -56,3 +56,18 @@ def decoded_frame(depth: np.ndarray, seq: int) -> _FrameDecoded:
         depth=depth_image(depth),
     )
     return _FrameDecoded(frame, depth, INTR)
+
+
+def people_of(person: Person2D, seq: int, stamp: float = 100.0) -> People2D:
+    """One person's People2D for frame `seq`, as the simulated pose backend would publish it."""
+    return People2D(
+        camera_id="cam0",
+        frame_seq=seq,
+        frame_stamp=stamp,
+        stamp=stamp,
+        width=640,
+        height=480,
+        people=[person],
+        backend="simulated",
+        inference_ms=1.0,
+    )

@@ -22,7 +22,7 @@ from services.pointer.correction import (
 from services.pointer.service import Pointer
 from services.workspace.model import WorkspaceModel
 from settings import SettingsError, load_settings
-from tests.helpers.pointer_scene import CORNERS, decoded_frame, depth_with, person_at
+from tests.helpers.pointer_scene import CORNERS, decoded_frame, depth_with, people_of, person_at
 
 TARGETS = np.array(
     [
@@ -192,17 +192,7 @@ def test_a_table_map_stretches_the_points_covariance_as_it_stretches_the_point(
     for seq in range(6):  # a wrist that trembles, so the window has a spread
         wrist = shoulder + 0.5 * (target - shoulder) + rng.normal(0.0, 0.004, 3)
         pts = {"right_shoulder": shoulder, "right_wrist": wrist}
-        people = People2D(
-            camera_id="cam0",
-            frame_seq=seq,
-            frame_stamp=100.0 + seq / 30,
-            stamp=100.0 + seq / 30,
-            width=640,
-            height=480,
-            people=[person_at(pts)],
-            backend="simulated",
-            inference_ms=1.0,
-        )
+        people = people_of(person_at(pts), seq, 100.0 + seq / 30)
         depth = depth_with(pts)
         mine = {m.hand: m for m in pointer.process(people, decoded_frame(depth, seq))}["right"]
         base = {m.hand: m for m in plain.process(people, decoded_frame(depth, seq))}["right"]

@@ -26,7 +26,7 @@ from services.pointer.online import (
 from services.pointer.service import Pointer
 from services.workspace.model import WorkspaceModel
 from settings import SettingsError, load_settings
-from tests.helpers.pointer_scene import CORNERS, decoded_frame, depth_with, person_at
+from tests.helpers.pointer_scene import CORNERS, decoded_frame, depth_with, people_of, person_at
 
 RNG_SEED = 3
 TABLE_LO, TABLE_HI = np.array([0.05, 0.05]), np.array([0.75, 0.55])
@@ -184,17 +184,7 @@ def test_a_confirmation_is_in_the_workplane() -> None:
 
 
 def _people(person: Person2D, seq: int) -> People2D:
-    return People2D(
-        camera_id="cam0",
-        frame_seq=seq,
-        frame_stamp=100.0,
-        stamp=100.0,
-        width=640,
-        height=480,
-        people=[person],
-        backend="simulated",
-        inference_ms=1.0,
-    )
+    return people_of(person, seq)
 
 
 def _run(pointer: Pointer, person: Person2D, depth: np.ndarray, frames: int) -> PointedPoint:

@@ -26,7 +26,14 @@ from services.pointer.uncertainty import (
 )
 from services.workspace.model import WorkspaceModel
 from settings import SettingsError, load_settings
-from tests.helpers.pointer_scene import CORNERS, INTR, decoded_frame, depth_with, person_at
+from tests.helpers.pointer_scene import (
+    CORNERS,
+    INTR,
+    decoded_frame,
+    depth_with,
+    people_of,
+    person_at,
+)
 
 BEHIND = {"shoulder": 0.04, "elbow": 0.035, "wrist": 0.025}
 NOISE = NoiseModel(
@@ -221,17 +228,7 @@ def test_bad_uncertainty_settings_say_what_to_fix() -> None:
 
 
 def _people(person: Person2D, seq: int) -> People2D:
-    return People2D(
-        camera_id="cam0",
-        frame_seq=seq,
-        frame_stamp=100.0,
-        stamp=100.0,
-        width=640,
-        height=480,
-        people=[person],
-        backend="simulated",
-        inference_ms=1.0,
-    )
+    return people_of(person, seq)
 
 
 def test_pointed_points_carry_their_ray_and_covariance() -> None:
