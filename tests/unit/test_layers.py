@@ -13,6 +13,7 @@ import tomllib
 import pytest
 
 from cli.lab_extra import LAB_PACKAGES
+from cli.view_extra import PIP_NAMES, VIEW_PACKAGES
 from services.registry import SERVICES
 from tests.helpers.paths import ROOT
 
@@ -95,3 +96,12 @@ def test_tests_share_helpers_only_through_tests_helpers() -> None:
                     continue
             wrong.append(f"{rel}: {module}")
     assert not wrong, wrong
+
+
+def test_the_view_extra_is_what_the_view_commands_check_and_not_core() -> None:
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text("utf-8"))["project"]
+    extras = project["optional-dependencies"]
+    pip_names = {PIP_NAMES.get(name, name) for name in VIEW_PACKAGES}
+    assert _names(extras["view"]) == pip_names
+    assert not _names(project["dependencies"]) & pip_names
+    assert any("view" in req for req in extras["all"]), extras["all"]

@@ -1,0 +1,1 @@
+"""`deixis view`: a Foxglove WebSocket server fed from Zenoh (the cell in 3D, images, feedback)."""
