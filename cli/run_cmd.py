@@ -34,6 +34,11 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    if args.service == "ros2":
+        from cli.ros2_extra import missing_ros2  # only here: `deixis run` imports no other command
+
+        if missing_ros2("deixis run ros2"):
+            return 2
     name = args.name or args.service
     try:
         chunk(name, "service name")

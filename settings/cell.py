@@ -12,6 +12,7 @@ from settings.log import LogSettings
 from settings.orchestrator import OrchestratorSettings
 from settings.pointer import PointerSettings
 from settings.pose import PoseSettings
+from settings.ros2 import Ros2Settings
 from settings.sim import SimConfig
 from settings.snap import SnapSettings
 from settings.workspace import WorkspaceSettings
@@ -33,6 +34,7 @@ class Settings(Section):
     sim: SimConfig = Field(default_factory=SimConfig)
     snap: SnapSettings = Field(default_factory=SnapSettings)
     orchestrator: OrchestratorSettings = Field(default_factory=OrchestratorSettings)
+    ros2: Ros2Settings = Field(default_factory=Ros2Settings)
     status_interval_s: float = Field(default=1.0, gt=0)
 
     @field_validator("cell")

@@ -1,0 +1,49 @@
+"""The ros2 service's deixis keys (checked by its node; rendered into README.md).
+
+Its ROS 2 keys (`<domain>/<topic>/<type>/<hash>` and `@ros2_lv/<domain>/...` tokens) are not
+deixis keys: `services/ros2/names.py` builds them and the README lists them.
+"""
+
+from __future__ import annotations
+
+from schemas.action import TaskFeedback, TaskGoal, TaskResult
+from schemas.interaction import RobotCommand, Transcript
+from schemas.pointer import PointedPoint
+from schemas.workspace import Workspace
+from services.runtime.manifest import KeyUse, Manifest, Policy, action_client, announced
+
+MANIFEST = Manifest(
+    "ros2",
+    "a ROS 2 node on rmw_zenoh: pointed points, markers, TF, commands out; transcripts, tasks in",
+    (
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/pointer/{cam}/{hand}",
+            PointedPoint,
+            Policy.LATEST,
+            1,
+            note="as PointStamped per frame, and markers",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/robot/command",
+            RobotCommand,
+            Policy.FIFO,
+            64,
+            note="as deixis_msgs/RobotCommand and the target's PointStamped",
+        ),
+        KeyUse(
+            "subscribe", "deixis/{cell}/workspace", Workspace, Policy.LATEST, 1, note="/tf_static"
+        ),
+        KeyUse("query", "deixis/{cell}/workspace", Workspace, note="at start, until one answers"),
+        KeyUse(
+            "publish",
+            "deixis/{cell}/speech/transcript",
+            Transcript,
+            note="a std_msgs/String from the ROS transcript topic",
+        ),
+        *action_client("deixis/{cell}/orchestrator", TaskGoal, TaskFeedback, TaskResult),
+        *announced(),
+    ),
+    acl_user="ros2",
+)

@@ -1,0 +1,273 @@
+"""The ros2 service: a ROS 2 node on rmw_zenoh's keys, on the cell's own Zenoh session.
+
+Out: each hand's pointed point (PointStamped in the camera, workplane and, once known, robot
+frames), RViz markers (throttled to `ros2.markers_hz`, the rest counted dropped), /tf_static
+(transient local), robot commands and their targets. In: a std_msgs/String transcript (becomes a
+deixis Transcript) and a std_msgs/String task goal ('pick the red bolt', sent to the
+orchestrator; its progress comes back as deixis_msgs/TaskStatus). It observes the pipeline only:
+nothing in deixis waits on it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from typing import Any
+
+from schemas import keys
+from schemas.action import TaskFeedback, TaskGoal, TaskResult
+from schemas.base import BOTH_HANDS, Hand
+from schemas.interaction import RobotCommand
+from schemas.pointer import PointedPoint
+from schemas.workspace import Workspace
+from services.ros2 import convert
+from services.ros2 import types as t
+from services.ros2.convert import Frames, RobotFrame
+from services.ros2.graph import Received, RosGraph, RosPublisher
+from services.ros2.names import DEFAULT_QOS, TF_STATIC_QOS, NodeName, resolve
+from services.runtime.actions import ActionClient
+from services.runtime.bridge import Policy
+from services.runtime.node import Node
+from services.workspace.model import WorkspaceModel
+from services.workspace.startup import usable
+
+log = logging.getLogger(__name__)
+
+FRAMES = ("camera", "workplane", "robot")
+WORKSPACE_RETRY_S = 2.0
+COMMAND_QUEUE = 64
+
+
+class Ros2Node:
+    """The ROS side of one deixis cell; `close()` undeclares it before the session closes."""
+
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        s = node.settings
+        self.r = s.ros2
+        self.frames = Frames(
+            s.camera.id, self.r.camera_frame, self.r.workplane_frame, self.r.robot_frame
+        )
+        self.graph = RosGraph(
+            node.session,
+            NodeName(
+                self.r.domain_id,
+                str(node.session.info.zid()),
+                self.r.namespace,
+                self.r.node_name,
+                self.r.enclave,
+            ),
+        )
+        self.workspace: WorkspaceModel | None = None
+        self.robot: RobotFrame | None = None
+        self._last_markers = 0.0
+        self._hands: dict[Hand, PointedPoint] = {}
+        self._tasks: set[asyncio.Task[None]] = set()
+        topics = self.r.topics
+        self.pointed: dict[tuple[Hand, str], RosPublisher] = {}
+        for hand in BOTH_HANDS:
+            for frame in ("camera", "workplane"):
+                self.pointed[(hand, frame)] = self._publisher(
+                    f"{topics.pointed}/{hand}/{frame}", t.POINT_STAMPED
+                )
+        self.markers = self._publisher(topics.markers, t.MARKER_ARRAY)
+        self.tf_static = self.graph.publisher(
+            self.fq(topics.tf_static), t.TF_MESSAGE, TF_STATIC_QOS
+        )
+        self.command = self._publisher(topics.robot_command, t.ROBOT_COMMAND)
+        self.selection = self._publisher(topics.selection, t.POINT_STAMPED)
+        self.task_status = self._publisher(topics.task_status, t.TASK_STATUS)
+        self.transcript_pub = node.publisher(keys.transcript(node.cell), block=True)
+        self.tasks: ActionClient[TaskResult, TaskFeedback] = ActionClient(
+            node, keys.orchestrator_action(node.cell), TaskResult, TaskFeedback
+        )
+        for topic, take in ((topics.transcript, self.on_transcript), (topics.task, self.on_task)):
+            self.graph.subscription(
+                self.fq(topic), t.STRING, DEFAULT_QOS, node.loop, take, self._refuse, self._received
+            )
+        log.info(
+            "ROS 2 node %s in namespace %s, domain %d: %d liveliness tokens",
+            self.r.node_name,
+            self.r.namespace,
+            self.r.domain_id,
+            len(self.graph.tokens),
+        )
+
+    def fq(self, topic: str) -> str:
+        return resolve(topic, self.r.namespace)
+
+    def _publisher(self, topic: str, type_name: str) -> RosPublisher:
+        return self.graph.publisher(self.fq(topic), type_name, DEFAULT_QOS)
+
+    def _published(self, pub: RosPublisher, message: Any, at: float | None = None) -> None:
+        pub.publish(message, None if at is None else int(at * 1e9))
+        self.node.counters.published[pub.key] += 1
+
+    def _refuse(self, key: str, kind: str, detail: str) -> None:
+        self.node.reject_kind(key, kind, detail)
+
+    def _received(self, key: str) -> None:
+        self.node.counters.received[key] += 1
+
+    # --- frames ---------------------------------------------------------------------------------
+
+    def set_robot_frame(self, robot: RobotFrame) -> None:
+        """Use a workplane -> robot base transform from now on: robot-frame points and the
+        robot base on /tf_static. The robot-frame publishers are declared the first time."""
+        first = self.robot is None
+        self.robot = robot
+        if first:
+            for hand in BOTH_HANDS:
+                self.pointed[(hand, "robot")] = self._publisher(
+                    f"{self.r.topics.pointed}/{hand}/robot", t.POINT_STAMPED
+                )
+        self.publish_tf()
+
+    def set_workspace(self, model: WorkspaceModel) -> None:
+        self.workspace = model
+        self.publish_tf()
+
+    def publish_tf(self) -> None:
+        """The whole static tree in one message: the cache keeps the last one for late joiners."""
+        if self.workspace is None and self.robot is None:
+            return
+        self._published(
+            self.tf_static, convert.tf_static(self.workspace, self.frames, self.robot, time.time())
+        )
+
+    # --- deixis -> ROS --------------------------------------------------------------------------
+
+    def on_point(self, pp: PointedPoint, key: str) -> None:
+        try:
+            out = convert.pointed(pp, self.frames, self.robot)
+        except ValueError as exc:
+            self.node.reject_kind(key, "frame", str(exc))
+            return
+        for frame, message in out.items():
+            self._published(self.pointed[(pp.hand, frame)], message, pp.frame_stamp)
+        self._hands[pp.hand] = pp
+        self.publish_markers(key)
+
+    def publish_markers(self, key: str) -> None:
+        now = time.time()
+        if now - self._last_markers < 1.0 / self.r.markers_hz:
+            self.node.drop(self.markers.key)
+            return
+        self._last_markers = now
+        markers: list[Any] = []
+        if self.workspace is not None:
+            markers.append(convert.table_marker(self.workspace, self.frames, now))
+        try:
+            for pp in self._hands.values():
+                markers.extend(convert.hand_markers(pp, self.frames, now))
+        except ValueError as exc:
+            self.node.reject_kind(key, "frame", str(exc))
+            return
+        self._published(self.markers, convert.marker_array(markers))
+
+    def on_command(self, cmd: RobotCommand, key: str) -> None:
+        try:
+            command = convert.robot_command(cmd, self.frames)
+            target = convert.selection(cmd, self.frames)
+        except ValueError as exc:
+            self.node.reject_kind(key, "frame", str(exc))
+            return
+        self._published(self.command, command)
+        self._published(self.selection, target)
+
+    # --- ROS -> deixis --------------------------------------------------------------------------
+
+    def on_transcript(self, rx: Received) -> None:
+        self.transcript_pub.put(convert.transcript(rx.message.data, time.time()))
+
+    def on_task(self, rx: Received) -> None:
+        try:
+            request = convert.task_request(rx.message.data)
+        except ValueError as exc:
+            self.node.reject_kind(rx.key, "task", str(exc))
+            return
+        task = self.node.loop.create_task(self.run_task(request))
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+
+    async def run_task(self, request: convert.TaskRequest) -> None:
+        goal = TaskGoal(
+            task=request.task, text=request.text, since=time.time(), timeout_s=self.r.task_timeout_s
+        )
+        g = await self.tasks.send_goal(goal)
+        log.info("task %r from ROS 2: %s %s", request.text, g.goal_id, g.status.value)
+        self._task_status(g.goal_id, request, g.status.value, g.reason)
+        if g.done():
+            return
+        await g.wait(self.r.task_timeout_s + 5.0)
+        result = g.result
+        self._task_status(
+            g.goal_id,
+            request,
+            g.status.value,
+            g.reason,
+            result.target_id if result else "",
+            result.target_name if result else "",
+            result.strategy if result else "",
+            result.position if result else None,
+        )
+
+    def _task_status(
+        self, goal_id: str, request: convert.TaskRequest, status: str, reason: str, *rest: Any
+    ) -> None:
+        try:
+            message = convert.task_status(
+                time.time(), self.frames, goal_id, request.task, request.text, status, reason, *rest
+            )
+        except ValueError as exc:
+            self.node.reject_kind(self.task_status.key, "frame", str(exc))
+            return
+        self._published(self.task_status, message)
+
+    # --- running --------------------------------------------------------------------------------
+
+    async def points(self, hand: Hand) -> None:
+        key = keys.pointer_hand(self.node.cell, self.frames.camera_id, hand)
+        async for item in self.node.subscribe(key, PointedPoint, Policy.LATEST):
+            self.on_point(item.msg, item.key)
+
+    async def commands(self) -> None:
+        key = keys.robot_command(self.node.cell)
+        async for item in self.node.subscribe(key, RobotCommand, Policy.FIFO, COMMAND_QUEUE):
+            self.on_command(item.msg, item.key)
+
+    async def workspaces(self) -> None:
+        key = keys.workspace(self.node.cell)
+        sub = self.node.subscribe(key, Workspace, Policy.LATEST)
+        while self.workspace is None:
+            answer = await self.node.get_message(key, Workspace, timeout_s=1.0)
+            model = usable(answer, self.frames.camera_id) if answer is not None else None
+            if model is not None:
+                self.set_workspace(model)
+                break
+            await asyncio.sleep(WORKSPACE_RETRY_S)
+        async for item in sub:
+            model = usable(item.msg, self.frames.camera_id)
+            if model is not None:
+                self.set_workspace(model)
+
+    async def run(self) -> None:
+        await asyncio.gather(
+            *(self.points(hand) for hand in BOTH_HANDS), self.commands(), self.workspaces()
+        )
+
+    async def close(self) -> None:
+        for task in list(self._tasks):
+            task.cancel()
+        if self._tasks:
+            await asyncio.wait(self._tasks, timeout=0.5)
+        self.graph.close()
+
+
+async def main(node: Node) -> None:
+    ros = Ros2Node(node)
+    try:
+        await ros.run()
+    finally:
+        await ros.close()
