@@ -1,4 +1,4 @@
-"""`deixis bench [all|pipeline|pose]`: the live pipeline measured (lab code, the `lab` extra)."""
+"""`deixis bench [all|pipeline|pose|ros2]`: the live pipeline measured (lab code, the `lab` extra)."""
 
 from __future__ import annotations
 
@@ -69,11 +69,25 @@ def register(p: argparse.ArgumentParser) -> None:
     b.add_argument("--seconds", type=positive, default=10.0, help="end-to-end run length")
     b.add_argument("--frames", type=count, default=200, help="in-process inference runs")
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
+    b = bench.add_parser(
+        "ros2", help="what the ROS 2 node adds: PointedPoint -> PointStamped at a subscriber"
+    )
+    add_settings_args(b)
+    b.add_argument("--seconds", type=positive, default=10.0, help="measured window (default 10)")
+    b.add_argument("--json", action="store_true", help="print the report as one JSON line")
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:
     if missing_lab("deixis bench"):
         return 2
+    if args.bench == "ros2":
+        from cli.ros2_extra import missing_ros2
+
+        if missing_ros2("deixis bench ros2"):
+            return 2
+        from lab.bench.ros2 import run_bench_ros2
+
+        return run_bench_ros2(settings, args)
     from lab.bench.live import run_bench
 
     return run_bench(settings, args)

@@ -45,5 +45,4 @@ MANIFEST = Manifest(
         *action_client("deixis/{cell}/orchestrator", TaskGoal, TaskFeedback, TaskResult),
         *announced(),
     ),
-    acl_user="ros2",
 )

@@ -13,6 +13,7 @@ import tomllib
 import pytest
 
 from cli.lab_extra import LAB_PACKAGES
+from cli.ros2_extra import ROS2_PACKAGES
 from cli.view_extra import PIP_NAMES, VIEW_PACKAGES
 from services.registry import SERVICES
 from tests.helpers.paths import ROOT
@@ -105,3 +106,28 @@ def test_the_view_extra_is_what_the_view_commands_check_and_not_core() -> None:
     assert _names(extras["view"]) == pip_names
     assert not _names(project["dependencies"]) & pip_names
     assert any("view" in req for req in extras["all"]), extras["all"]
+
+
+def test_the_ros2_extra_is_what_deixis_run_ros2_checks_and_not_core() -> None:
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text("utf-8"))["project"]
+    extras = project["optional-dependencies"]
+    assert _names(extras["ros2"]) == set(ROS2_PACKAGES)
+    assert not _names(project["dependencies"]) & set(ROS2_PACKAGES)
+    assert any("ros2" in req for req in extras["all"]), extras["all"]
+
+
+def test_deixis_run_ros2_without_rosbags_says_how_to_install_it() -> None:
+    """rosbags hidden from the import system: one line naming the extra, exit 2."""
+    hide = (
+        "import importlib.util, sys\n"
+        "real = importlib.util.find_spec\n"
+        "importlib.util.find_spec = lambda name, *a: None if name == 'rosbags' else real(name, *a)\n"
+        "from cli.main import main\n"
+        "sys.exit(main(['run', 'ros2']))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", hide], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 2, result.stderr
+    assert "pip install 'deixis[ros2]'" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr

@@ -1,0 +1,238 @@
+"""The ROS 2 node's wire format against rmw_zenoh's `docs/design.md`: hashes, keys, tokens, QoS
+strings, the attachment, CDR round trips; and the conversions, robot frame included."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+
+from schemas.base import Point3
+from schemas.interaction import RobotCommand
+from schemas.pointer import PointedPoint
+from services.geometry import quat_from_axis_angle
+from services.ros2 import convert
+from services.ros2 import types as t
+from services.ros2.attachment import Attachment, AttachmentError, gid_of
+from services.ros2.names import (
+    DEFAULT_QOS,
+    TF_STATIC_QOS,
+    Durability,
+    NodeName,
+    Qos,
+    Reliability,
+    mangle,
+    resolve,
+    topic_key,
+)
+from services.workspace.model import WorkspaceModel
+
+# From rmw_zenoh docs/design.md.
+STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+CHATTER = f"0/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}"
+CHATTER_NS = f"0/robot1/chatter/std_msgs::msg::dds_::String_/{STRING_HASH}"
+LISTENER = "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/0/NN/%/%/listener"
+LISTENER_SUB = (
+    "@ros2_lv/2/aac3178e146ba6f1fc6e6a4085e77f21/0/10/MS/%/%/listener/%chatter/"
+    f"std_msgs::msg::dds_::String_/{STRING_HASH}/::,10:,:,:,,"
+)
+TALKER_PUB = (
+    "@ros2_lv/2/8b20917502ee955ac4476e0266340d5c/0/10/MP/%/%/talker/%chatter/"
+    f"std_msgs::msg::dds_::String_/{STRING_HASH}/::,7:,:,:,,"
+)
+
+
+def test_the_string_hash_is_the_design_docs() -> None:
+    assert t.ros_type(t.STRING).hash == STRING_HASH
+    assert t.ros_type(t.STRING).dds_name == "std_msgs::msg::dds_::String_"
+
+
+def test_point_stamped_hashes_as_the_issue_checked() -> None:
+    assert t.ros_type(t.POINT_STAMPED).hash.startswith("RIHS01_4c0296af")
+
+
+def test_deixis_msgs_hashes_come_from_the_shipped_definitions() -> None:
+    defs = t.deixis_definitions()
+    assert set(defs) == {t.ROBOT_COMMAND, t.TASK_STATUS}
+    for name in defs:
+        h = t.ros_type(name).hash
+        assert h.startswith("RIHS01_") and len(h) == 7 + 64
+    assert t.ros_type(t.ROBOT_COMMAND).hash != t.ros_type(t.TASK_STATUS).hash
+
+
+def test_data_keys_are_the_design_docs_examples() -> None:
+    string = t.ros_type(t.STRING)
+    assert topic_key(0, resolve("chatter", "/"), string) == CHATTER
+    assert topic_key(0, resolve("chatter", "/robot1"), string) == CHATTER_NS
+    assert topic_key(0, "/robot1/chatter", string) == CHATTER_NS
+
+
+def test_tokens_are_the_design_docs_examples() -> None:
+    string = t.ros_type(t.STRING)
+    listener = NodeName(2, "aac3178e146ba6f1fc6e6a4085e77f21", "/", "listener")
+    assert listener.node_token() == LISTENER
+    assert listener.entity_token(10, "MS", "/chatter", string, Qos(depth=10)) == LISTENER_SUB
+    talker = NodeName(2, "8b20917502ee955ac4476e0266340d5c", "/", "talker")
+    assert talker.entity_token(10, "MP", "/chatter", string, Qos(depth=7)) == TALKER_PUB
+
+
+def test_qos_strings_leave_rmw_zenohs_defaults_out() -> None:
+    assert Qos(depth=42).to_keyexpr() == "::,:,:,:,,"
+    assert DEFAULT_QOS.to_keyexpr() == "::,10:,:,:,,"
+    assert TF_STATIC_QOS.to_keyexpr() == ":1:,1:,:,:,,"
+    best_effort = Qos(reliability=Reliability.BEST_EFFORT, durability=Durability.TRANSIENT_LOCAL)
+    assert best_effort.to_keyexpr() == "2:1:,10:,:,:,,"
+
+
+def test_names_resolve_and_mangle_as_ros_does() -> None:
+    assert resolve("pointed/right/camera", "/deixis") == "/deixis/pointed/right/camera"
+    assert resolve("/tf_static", "/deixis") == "/tf_static"
+    assert mangle("/deixis/markers") == "%deixis%markers"
+
+
+def test_the_attachment_layout() -> None:
+    gid = bytes(range(16))
+    raw = Attachment(3, 1_700_000_000_123_456_789, gid).encode()
+    assert len(raw) == 33
+    assert raw[:8] == struct.pack("<q", 3)
+    assert raw[8:16] == struct.pack("<q", 1_700_000_000_123_456_789)
+    assert raw[16] == 16 and raw[17:] == gid
+    assert Attachment.decode(raw) == Attachment(3, 1_700_000_000_123_456_789, gid)
+    with pytest.raises(AttachmentError, match="33 bytes"):
+        Attachment.decode(raw[:-1])
+    with pytest.raises(AttachmentError, match="length byte is 8"):
+        Attachment.decode(raw[:16] + b"\x08" + gid)
+
+
+def test_gids_are_16_bytes_per_token() -> None:
+    assert len(gid_of(LISTENER)) == 16
+    assert gid_of(LISTENER) == gid_of(LISTENER) != gid_of(TALKER_PUB)
+
+
+def test_cdr_round_trips_and_the_string_payload_bytes() -> None:
+    raw = t.serialize(t.new(t.STRING, data="hi"), t.STRING)
+    assert raw == b"\x00\x01\x00\x00\x03\x00\x00\x00hi\x00"  # encapsulation header, CDR LE
+    assert t.deserialize(raw, t.STRING).data == "hi"
+    ps = convert.point_stamped(Point3(frame="workplane", x=0.1, y=-0.2, z=0.0), 12.5, "w")
+    back = t.deserialize(t.serialize(ps, t.POINT_STAMPED), t.POINT_STAMPED)
+    assert (back.point.x, back.point.y, back.point.z) == (0.1, -0.2, 0.0)
+    assert (back.header.stamp.sec, back.header.stamp.nanosec, back.header.frame_id) == (
+        12,
+        500_000_000,
+        "w",
+    )
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"",
+        b"\x00\x01",
+        b"\x00\x01\x00\x00\xff\xff\xff\x7f",
+        b"\x00\x01\x00\x00\x03\x00\x00\x00\xff\xfe\x00",
+    ],
+)
+def test_malformed_cdr_is_a_cdr_error(payload: bytes) -> None:
+    with pytest.raises(t.CdrError, match="not a CDR std_msgs/msg/String"):
+        t.deserialize(payload, t.STRING)
+
+
+FRAMES = convert.Frames("cam0", "deixis_camera", "deixis_workplane", "base_link")
+WORKSPACE = WorkspaceModel.from_corners(
+    "cam0", [[-0.4, 0.3, 1.2], [-0.4, -0.3, 1.0], [0.4, -0.3, 1.0], [0.4, 0.3, 1.2]]
+)
+
+
+def _point(valid: bool = True) -> PointedPoint:
+    cam = WORKSPACE.corners.mean(axis=0)
+    wp = WORKSPACE.to_workplane(cam)[0]
+    return PointedPoint(
+        camera_id="cam0",
+        hand="right",
+        valid=valid,
+        point=Point3.of("camera:cam0", cam) if valid else None,
+        point_workplane=Point3.of("workplane", wp) if valid else None,
+        shoulder=Point3.of("camera:cam0", (0.2, -0.5, 0.6)),
+        frame_seq=4,
+        frame_stamp=100.25,
+        stamp=100.3,
+    )
+
+
+def test_a_constructed_robot_frame_moves_the_workplane_point_and_joins_the_tree() -> None:
+    q = quat_from_axis_angle([0.0, 0.0, 1.0], np.pi / 2)
+    robot = convert.RobotFrame.of(q, [1.0, 2.0, 0.5])
+    pp = _point()
+    out = convert.pointed(pp, FRAMES, robot)
+    assert set(out) == {"camera", "workplane", "robot"}
+    wp = pp.point_workplane
+    assert wp is not None
+    r = out["robot"]
+    assert r.header.frame_id == "base_link"
+    # A quarter turn about z: (x, y) -> (-y, x), then the offset.
+    assert (r.point.x, r.point.y, r.point.z) == pytest.approx((1.0 - wp.y, 2.0 + wp.x, 0.5 + wp.z))
+    assert set(convert.pointed(pp, FRAMES, None)) == {"camera", "workplane"}
+    assert convert.pointed(_point(valid=False), FRAMES, robot) == {}
+
+    tree = convert.tf_static(WORKSPACE, FRAMES, robot, 5.0)
+    pairs = [(x.header.frame_id, x.child_frame_id) for x in tree.transforms]
+    assert pairs == [("deixis_workplane", "deixis_camera"), ("base_link", "deixis_workplane")]
+    robot_tf = tree.transforms[1].transform
+    assert (robot_tf.translation.x, robot_tf.translation.y, robot_tf.translation.z) == (
+        1.0,
+        2.0,
+        0.5,
+    )
+    assert (robot_tf.rotation.z, robot_tf.rotation.w) == pytest.approx((q[2], q[3]))
+
+
+def test_the_camera_transform_maps_the_workplane_origin_to_the_camera() -> None:
+    """TF: parent workplane, child camera, so the camera's origin in the workplane is -R^T o."""
+    tf = convert.tf_static(WORKSPACE, FRAMES, None, 0.0).transforms[0].transform
+    tr = np.array([tf.translation.x, tf.translation.y, tf.translation.z])
+    camera_origin_in_workplane = WORKSPACE.to_workplane(np.zeros(3))[0]
+    assert tr == pytest.approx(camera_origin_in_workplane)
+
+
+def test_markers_delete_a_hand_that_points_nowhere_and_refuse_another_camera() -> None:
+    shown = convert.hand_markers(_point(), FRAMES, 1.0)
+    assert [(m.ns, m.type, m.action) for m in shown] == [("ray", 0, 0), ("point", 2, 0)]
+    gone = convert.hand_markers(_point(valid=False), FRAMES, 1.0)
+    assert [m.action for m in gone] == [2, 2]
+    table = convert.table_marker(WORKSPACE, FRAMES, 1.0)
+    assert len(table.points) == 5 and table.header.frame_id == "deixis_workplane"
+    other = _point().model_copy(update={"point": Point3(frame="camera:cam1", x=0, y=0, z=1)})
+    with pytest.raises(ValueError, match="camera:cam0"):
+        convert.hand_markers(other, FRAMES, 1.0)
+    raw = t.serialize(convert.marker_array([table, *shown]), t.MARKER_ARRAY)
+    assert len(t.deserialize(raw, t.MARKER_ARRAY).markers) == 3
+
+
+def test_robot_commands_and_task_words() -> None:
+    cmd = RobotCommand(
+        task_id="g1",
+        action="give",
+        target_id="screwdriver",
+        target_name="the screwdriver",
+        position=Point3(frame="workplane", x=0.3, y=0.2, z=0.0),
+        handover=Point3(frame="workplane", x=0.1, y=0.5, z=0.2),
+        stamp=3.0,
+    )
+    msg = t.deserialize(
+        t.serialize(convert.robot_command(cmd, FRAMES), t.ROBOT_COMMAND), t.ROBOT_COMMAND
+    )
+    assert (msg.action, msg.target_id, msg.has_handover, msg.handover.z) == (
+        "give",
+        "screwdriver",
+        True,
+        0.2,
+    )
+    assert convert.selection(cmd, FRAMES).header.frame_id == "deixis_workplane"
+    assert convert.task_request("  Pick the red bolt ") == convert.TaskRequest(
+        "pick", "Pick the red bolt"
+    )
+    with pytest.raises(ValueError, match="starts with pick, place, give"):
+        convert.task_request("hello")
+    with pytest.raises(ValueError):
+        convert.task_request("")
