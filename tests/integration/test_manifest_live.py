@@ -49,6 +49,19 @@ UNPROVOKED = {
         "query_tokens",
         "deixis/{cell}/orchestrator/_action/alive/{instance}",
     ): "asked only when the orchestrator's get_result poll goes unanswered",
+    # The ROS 2 node is the orchestrator's client only for a task a ROS user sends
+    # (tests/integration/test_ros2_node.py sends one); no ROS graph runs here.
+    **{
+        ("ros2", role, f"deixis/{{cell}}/orchestrator/_action/{part}"): "a ROS 2 task goal"
+        for role, part in (
+            ("query", "send_goal"),
+            ("query", "cancel_goal"),
+            ("query", "get_result"),
+            ("watch_tokens", "alive/{instance}"),
+            ("query_tokens", "alive/*"),
+            ("query_tokens", "alive/{instance}"),
+        )
+    },
 }
 #: Each process: its manifest, and its command after `deixis` (DEBUG logging is added). The
 #: operator points but never speaks and the plain snap hosts only the speech strategies, so the
@@ -78,6 +91,7 @@ SERVICES = {
         "orchestrator",
         ["run", "orchestrator", "--set", "pointer.online_correction.enabled=true"],
     ),
+    "ros2": ("ros2", ["run", "ros2"]),
 }
 
 
@@ -157,7 +171,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Net, list[R
         task = tool("task", "task", "task", "pick", "--timeout", "30")
         proc = _start(task, net)
         assert wait_until(lambda: "accepted as" in task.text(), 30), task.text()[-3000:]
-        orchestrator = services[-1]
+        orchestrator = next(r for r in services if r.name == "orchestrator")
         assert wait_until(lambda: "/_action/alive/" in _watched(orchestrator), 20)
         assert _stop(proc, 30) == 130, task.text()[-3000:]
         out = logs / "ws.json"
