@@ -1,6 +1,6 @@
 """`deixis run ros2`'s first check: the `ros2` extra is installed, else one line saying how.
 
-The ROS 2 node needs rosbags (type hashes and CDR without ROS); a robot PC running only the
+The ROS 2 node needs rosbags (type hashes and CDR without ROS) and xxhash (rmw_zenoh's GIDs); a robot PC running only the
 pipeline does not, so without it `deixis run ros2` refuses in one line (exit 2).
 """
 
@@ -10,7 +10,7 @@ import importlib.util
 import sys
 
 #: The import names of the `[ros2]` extra in pyproject.toml (a test keeps the two equal).
-ROS2_PACKAGES = ("rosbags",)
+ROS2_PACKAGES = ("rosbags", "xxhash")
 HINT = "pip install 'deixis[ros2]'"
 
 

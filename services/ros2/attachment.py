@@ -7,9 +7,10 @@ timestamp in ns since the Unix epoch as int64 little-endian, one byte with the G
 
 from __future__ import annotations
 
-import hashlib
 import struct
 from dataclasses import dataclass
+
+import xxhash
 
 GID_SIZE = 16
 _HEAD = struct.Struct("<qqB")
@@ -42,7 +43,6 @@ class Attachment:
 
 
 def gid_of(token: str) -> bytes:
-    """A 16-byte GID derived from the entity's liveliness token, so it is stable per entity and
-    unique in the graph. rmw_zenoh hashes the same string with XXH3-128; subscribers treat the
-    GID as an opaque publisher id, so a different 16-byte hash of it serves the same purpose."""
-    return hashlib.blake2b(token.encode(), digest_size=GID_SIZE).digest()
+    """The entity's GID as rmw_zenoh makes it: XXH3-128 of its full liveliness token, the low
+    64 bits then the high 64, each little-endian, so `ros2 topic info -v` shows the same GID."""
+    return xxhash.xxh3_128_intdigest(token.encode()).to_bytes(GID_SIZE, "little")

@@ -108,6 +108,9 @@ def test_the_attachment_layout() -> None:
 def test_gids_are_16_bytes_per_token() -> None:
     assert len(gid_of(LISTENER)) == 16
     assert gid_of(LISTENER) == gid_of(LISTENER) != gid_of(TALKER_PUB)
+    # XXH3-128 of "" is 99aa06d3014798d8 (high) 6001c324468d497f (low); rmw_zenoh copies the
+    # low half first, each in little-endian order.
+    assert gid_of("") == bytes.fromhex("7f498d4624c30160" + "d8984701d306aa99")
 
 
 def test_cdr_round_trips_and_the_string_payload_bytes() -> None:
