@@ -1,4 +1,5 @@
-"""`deixis calibrate aruco|web`: the workspace from the board's markers, or from clicked corners.
+"""`deixis calibrate aruco|web|robot`: the workspace from the board's markers, or from clicked
+corners; the robot's frame from point pairs.
 
 The ArUco calibrator is product code; the click-the-corners page is lab code (it needs the
 `lab` extra's aiohttp), imported only when asked for.
@@ -31,6 +32,26 @@ def register(p: argparse.ArgumentParser) -> None:
     c.add_argument("--port", type=port, default=None, help="default 8090; 0 = any free port")
     c.add_argument("--host", default=None, help="default 127.0.0.1")
     c.add_argument("--out", default=None, help="workspace file (default workspace.file)")
+    c = cal.add_parser("robot", help="the robot base's pose in the workplane, from point pairs")
+    add_settings_args(c)
+    c.add_argument(
+        "--pair",
+        action="append",
+        default=[],
+        metavar="WX,WY,WZ=RX,RY,RZ",
+        help="a point in the workplane = the same point in the robot base frame, metres "
+        "(repeat, 3 or more)",
+    )
+    c.add_argument("--csv", default=None, metavar="FILE", help="pairs, one per line (see README)")
+    c.add_argument(
+        "--source",
+        choices=("tcp", "sim"),
+        default=None,
+        help="tcp: record deixis/{cell}/robot/tcp while the tool tip touches each of "
+        "calibrate.robot.markers; sim: the simulated robot touches them",
+    )
+    c.add_argument("--json", action="store_true", help="print the result as the last line")
+    c.add_argument("--out", default=None, help="robot frame file (default robot.file)")
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:
@@ -38,6 +59,10 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
         from services.calibrate.aruco_cmd import run_calibrate_aruco
 
         return run_calibrate_aruco(settings, args)
+    if args.calibrate == "robot":
+        from services.calibrate.robot_cmd import run_calibrate_robot
+
+        return run_calibrate_robot(settings, args)
     if missing_lab("deixis calibrate web"):
         return 2
     from lab.calibrate_web.server import run_calibrate_web

@@ -18,18 +18,20 @@ from schemas.action import (
     TaskGoal,
     TaskResult,
 )
-from schemas.base import WORKPLANE_FRAME, Message, Point3, camera_frame, now
+from schemas.base import ROBOT_BASE_FRAME, WORKPLANE_FRAME, Message, Point3, camera_frame, now
 from schemas.camera import CameraInfo, DistortionModel, Frame, Image
 from schemas.codec import DecodeError, decode, encode, encoding_of
 from schemas.interaction import Detection, Detections, RobotCommand, Say, Transcript
 from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset
 from schemas.pose import COCO17, BBox, Keypoint2D, People2D, Person2D
+from schemas.robot import RobotFrame, TcpPose
 from schemas.sim import SimTruth
 from schemas.status import ServiceStatus
 from schemas.workspace import Plane, WorkplaneFrame, Workspace
 
 __all__ = [
     "COCO17",
+    "ROBOT_BASE_FRAME",
     "WORKPLANE_FRAME",
     "BBox",
     "CameraInfo",
@@ -59,6 +61,7 @@ __all__ = [
     "ResultRequest",
     "ResultResponse",
     "RobotCommand",
+    "RobotFrame",
     "Say",
     "SelectionFeedback",
     "SelectionGoal",
@@ -68,6 +71,7 @@ __all__ = [
     "TaskFeedback",
     "TaskGoal",
     "TaskResult",
+    "TcpPose",
     "Transcript",
     "WorkplaneFrame",
     "Workspace",

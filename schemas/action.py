@@ -197,6 +197,8 @@ class TaskGoal(Message):
 
 class TaskResult(Message):
     schema_name = "TaskResult"
+    #: 2: its `command` is a RobotCommand/2 (robot-frame positions).
+    schema_version = 2
 
     task: TaskName
     target_id: str

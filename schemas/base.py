@@ -59,6 +59,8 @@ BOTH_HANDS: tuple[Hand, ...] = ("left", "right")
 
 CAMERA_FRAME_PREFIX = "camera:"
 WORKPLANE_FRAME = "workplane"
+#: The robot's base frame, once `deixis calibrate robot` has fitted it (schemas.robot).
+ROBOT_BASE_FRAME = "robot_base"
 
 
 def now() -> float:

@@ -29,6 +29,7 @@ from schemas.camera import CameraInfo, DistortionModel, Frame, Image
 from schemas.interaction import Detection, Detections, RobotCommand, Say, Transcript
 from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset, TableCovariance
 from schemas.pose import BBox, Keypoint2D, People2D, Person2D
+from schemas.robot import RobotFrame, TcpPose
 from schemas.sim import SimTruth
 from schemas.status import ServiceStatus
 from schemas.workspace import Plane, WorkplaneFrame, Workspace
@@ -107,6 +108,7 @@ def example_messages() -> list[Message]:
         target_name="big bolt",
         position=_p("workplane", 0.4, 0.3, 0.0),
         strategy="gesture-pick",
+        position_robot=_p("robot_base", 0.65, 0.0, 0.0),  # the RobotFrame example's base
         stamp=STAMP,
     )
     return [
@@ -129,6 +131,7 @@ def example_messages() -> list[Message]:
             valid=True,
             point=_p(CAM, 0.1, 0.2, 1.3),
             point_workplane=_p("workplane", 0.4, 0.3, 0.0),
+            point_robot=_p("robot_base", 0.65, 0.0, 0.0),
             raw_point=_p(CAM, 0.11, 0.19, 1.31),
             shoulder=_p(CAM, 0.2, -0.3, 1.9),
             elbow=_p(CAM, 0.18, -0.2, 1.75),
@@ -167,6 +170,22 @@ def example_messages() -> list[Message]:
                 parent=CAM, origin=(-0.4, 0.3, 1.2), quaternion=(0.9, 0.0, 0.0, 0.43)
             ),
             source="aruco",
+            stamp=STAMP,
+        ),
+        RobotFrame(
+            translation=(1.05, 0.3, 0.0),
+            quaternion=(0.0, 0.0, 1.0, 0.0),  # turned 180 degrees about the workplane's z
+            residuals_m=[0.0008, 0.0011, 0.0006, 0.0009],
+            labels=["100", "101", "102", "103"],
+            rms_m=0.00087,
+            max_residual_m=0.005,
+            source="tcp",
+            stamp=STAMP,
+        ),
+        TcpPose(
+            position=_p("robot_base", 0.65, 0.0, 0.0),
+            quaternion=(1.0, 0.0, 0.0, 0.0),
+            source="ur-driver",
             stamp=STAMP,
         ),
         SimTruth(

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
-from schemas.base import Finite, Message, Model, Point3
+from schemas.base import ROBOT_BASE_FRAME, Finite, Message, Model, Point3
 
 TaskName = Literal["pick", "place", "give"]
 
@@ -45,9 +45,12 @@ class Detections(Message):
 
 
 class RobotCommand(Message):
-    """What the robot should do; the position is in the workplane frame."""
+    """What the robot should do; the position is in the workplane frame, and in the robot base
+    frame too once a robot frame is known (`deixis calibrate robot`)."""
 
     schema_name = "RobotCommand"
+    #: 2: `position_robot` and `handover_robot`, the same points in the robot base frame.
+    schema_version = 2
 
     task_id: str
     action: TaskName
@@ -56,7 +59,23 @@ class RobotCommand(Message):
     position: Point3
     strategy: str = ""
     handover: Point3 | None = Field(default=None, description="give: hand-over point, workplane")
+    position_robot: Point3 | None = Field(
+        default=None, description="`position` in the robot_base frame; None: no robot frame known"
+    )
+    handover_robot: Point3 | None = Field(
+        default=None, description="`handover` in the robot_base frame, when both are known"
+    )
     stamp: Finite
+
+    @model_validator(mode="after")
+    def _robot_frame(self) -> RobotCommand:
+        for name in ("position_robot", "handover_robot"):
+            p = getattr(self, name)
+            if p is not None and p.frame != ROBOT_BASE_FRAME:
+                raise ValueError(
+                    f"{name} must be in the {ROBOT_BASE_FRAME!r} frame, not {p.frame!r}"
+                )
+        return self
 
 
 class Say(Message):

@@ -120,6 +120,16 @@ def robot_command(cell: str) -> str:
     return f"{cell_prefix(cell)}/robot/command"
 
 
+def robot_frame(cell: str) -> str:
+    """RobotFrame: the robot base's pose in the workplane; queryable too."""
+    return f"{cell_prefix(cell)}/robot/frame"
+
+
+def robot_tcp(cell: str) -> str:
+    """TcpPose: the robot's tool tip in its base frame, from its driver (or the sim)."""
+    return f"{cell_prefix(cell)}/robot/tcp"
+
+
 def feedback_say(cell: str) -> str:
     return f"{cell_prefix(cell)}/feedback/say"
 
@@ -183,7 +193,17 @@ KEY_TABLE: tuple[tuple[str, str, str], ...] = (
         "a second snap instance (snap.variant)",
     ),
     ("deixis/{cell}/orchestrator/_action/...", "action protocol", "tasks: pick, place, give"),
-    ("deixis/{cell}/robot/command", "RobotCommand", "workplane frame"),
+    (
+        "deixis/{cell}/robot/command",
+        "RobotCommand",
+        "workplane frame, and robot_base when a robot frame is known",
+    ),
+    (
+        "deixis/{cell}/robot/frame",
+        "RobotFrame",
+        "robot base pose in the workplane (TF parent workplane); queryable too",
+    ),
+    ("deixis/{cell}/robot/tcp", "TcpPose", "the robot's tool tip, robot_base frame"),
     ("deixis/{cell}/feedback/say", "Say", "text for a speech synthesiser"),
     ("deixis/{cell}/status/{service}", "ServiceStatus", "counters, once a second"),
     ("deixis/{cell}/@alive/{service}/{instance}", "liveliness token", "one per running service"),

@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from schemas.base import Finite, Hand, Message, Model, Point3
+from schemas.base import ROBOT_BASE_FRAME, Finite, Hand, Message, Model, Point3
 
 #: The ray a deixis-mode point was cast along (`pointer.ray`); the reference always uses
 #: shoulder_wrist.
@@ -43,7 +43,8 @@ class PointedPoint(Message):
     schema_name = "PointedPoint"
     #: 2: the optional `index_knuckle` and `eye` points of a layout that has them.
     #: 3: `elbow`, `ray`, and the point's uncertainty (`covariance`, `bias_sigma_m`).
-    schema_version = 3
+    #: 4: `point_robot`, the point in the robot base frame once a robot frame is known.
+    schema_version = 4
 
     camera_id: str = Field(min_length=1)
     hand: Hand
@@ -51,6 +52,11 @@ class PointedPoint(Message):
     reason: str = Field(default="ok", description="why the point is not valid; 'ok' when it is")
     point: Point3 | None = Field(default=None, description="smoothed hit, camera frame")
     point_workplane: Point3 | None = Field(default=None, description="same point, workplane frame")
+    point_robot: Point3 | None = Field(
+        default=None,
+        description="same point, robot_base frame; None while no robot frame is known "
+        "(`deixis calibrate robot`)",
+    )
     raw_point: Point3 | None = Field(default=None, description="unsmoothed hit of this frame")
     shoulder: Point3 | None = None
     elbow: Point3 | None = None
@@ -89,6 +95,11 @@ class PointedPoint(Message):
     def _valid_has_point(self) -> PointedPoint:
         if self.valid and self.point is None:
             raise ValueError("a valid PointedPoint needs a point")
+        if self.point_robot is not None and self.point_robot.frame != ROBOT_BASE_FRAME:
+            raise ValueError(
+                f"point_robot must be in the {ROBOT_BASE_FRAME!r} frame, not "
+                f"{self.point_robot.frame!r}"
+            )
         return self
 
 

@@ -23,6 +23,7 @@ from schemas.camera import CameraInfo, Frame
 from schemas.interaction import Detections, RobotCommand, Say, Transcript
 from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset
 from schemas.pose import People2D
+from schemas.robot import RobotFrame, TcpPose
 from schemas.sim import SimTruth
 from schemas.status import ServiceStatus
 from schemas.workspace import Workspace
@@ -40,6 +41,8 @@ MESSAGE_TYPES: tuple[type[Message], ...] = (
     Transcript,
     Detections,
     RobotCommand,
+    RobotFrame,
+    TcpPose,
     Say,
     GoalRequest,
     GoalResponse,

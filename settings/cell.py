@@ -12,6 +12,7 @@ from settings.log import LogSettings
 from settings.orchestrator import OrchestratorSettings
 from settings.pointer import PointerSettings
 from settings.pose import PoseSettings
+from settings.robot import RobotSettings
 from settings.sim import SimConfig
 from settings.snap import SnapSettings
 from settings.workspace import WorkspaceSettings
@@ -29,6 +30,7 @@ class Settings(Section):
     pose: PoseSettings = Field(default_factory=PoseSettings)
     pointer: PointerSettings = Field(default_factory=PointerSettings)
     workspace: WorkspaceSettings = Field(default_factory=WorkspaceSettings)
+    robot: RobotSettings = Field(default_factory=RobotSettings)
     calibrate: CalibrateSettings = Field(default_factory=CalibrateSettings)
     sim: SimConfig = Field(default_factory=SimConfig)
     snap: SnapSettings = Field(default_factory=SnapSettings)

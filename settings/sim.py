@@ -231,6 +231,32 @@ class DetectionsConfig(Section):
     score: float = Field(default=0.95, ge=0.0, le=1.0)
 
 
+class RobotConfig(Section):
+    """The simulated robot: its base on the table and a tool tip that touches board markers.
+
+    The base pose is the truth `deixis calibrate robot --source sim` is judged against. The
+    default stands the base on the table top beside the board's right edge (x = 1.05 m, past
+    markers 102/103 at x = 0.80 m), its x axis turned toward the board, so every corner marker
+    lies within a UR10's 1.3 m reach.
+    """
+
+    base_position: Vec3 = Field(default=(1.05, 0.30, 0.0), description="workplane, m")
+    base_rpy_deg: Vec3 = Field(
+        default=(0.0, 0.0, 180.0),
+        description="base axes in the workplane: roll, pitch, yaw about workplane x, y, z "
+        "(R = Rz(yaw) Ry(pitch) Rx(roll))",
+    )
+    tcp_noise_m: float = Field(
+        default=0.001, ge=0.0, description="per touch and axis: where the tip lands, robot frame"
+    )
+    tcp_jitter_m: float = Field(
+        default=0.0001, ge=0.0, description="per sample and axis, while it holds still"
+    )
+    tcp_rate_hz: float = Field(default=50.0, gt=0.0, description="TcpPose publications per second")
+    move_s: float = Field(default=0.4, gt=0.0, description="from one marker to the next")
+    approach_m: float = Field(default=0.05, ge=0.0, description="lift between touches")
+
+
 class SimConfig(Section):
     """The whole simulated cell. Image size and frame rate belong to the camera service."""
 
@@ -244,6 +270,7 @@ class SimConfig(Section):
     script: ScriptConfig = Field(default_factory=ScriptConfig)
     bystander: BystanderConfig = Field(default_factory=BystanderConfig)
     detections: DetectionsConfig = Field(default_factory=DetectionsConfig)
+    robot: RobotConfig = Field(default_factory=RobotConfig)
     places: dict[str, Vec2] = Field(
         default_factory=dict,
         description="named aim points (workplane, not drawn): script targets that are neither "

@@ -18,6 +18,14 @@ from .plane import GeometryError, Plane, fit_plane, plane_from_three_points, ref
 from .polygon import contains, reference_box_contains
 from .projection import deproject, project
 from .ray import RayHits, RayStatus, intersect_ray_plane, reference_intersect
+from .rigid import (
+    RigidFit,
+    RigidFitError,
+    RigidTransform,
+    check_spread,
+    fit_checked,
+    fit_rigid,
+)
 from .rotations import matrix_to_quat, quat_from_axis_angle, quat_multiply, quat_to_matrix, rotate
 from .workplane import (
     WorkplaneFrame,
@@ -35,14 +43,20 @@ __all__ = [
     "Plane",
     "RayHits",
     "RayStatus",
+    "RigidFit",
+    "RigidFitError",
+    "RigidTransform",
     "WorkplaneFrame",
     "camera_to_workplane",
+    "check_spread",
     "contains",
     "deproject",
     "deproject_keypoint",
     "deproject_keypoints",
     "first_quaternion",
+    "fit_checked",
     "fit_plane",
+    "fit_rigid",
     "frame_from_axes",
     "frame_from_quaternions",
     "intersect_ray_plane",

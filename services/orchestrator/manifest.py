@@ -12,6 +12,7 @@ from schemas.action import (
 )
 from schemas.interaction import RobotCommand, Say, Transcript
 from schemas.pointer import PointedPoint, PointingConfirmation
+from schemas.robot import RobotFrame
 from schemas.workspace import Workspace
 from services.runtime.manifest import (
     KeyUse,
@@ -49,7 +50,7 @@ MANIFEST = Manifest(
             "deixis/{cell}/robot/command",
             RobotCommand,
             exclusive=True,
-            note="workplane frame",
+            note="workplane frame; robot_base too once a robot frame is known",
         ),
         KeyUse("publish", "deixis/{cell}/feedback/say", Say, note="text for a speech synthesiser"),
         KeyUse(
@@ -58,6 +59,26 @@ MANIFEST = Manifest(
             PointingConfirmation,
             when="pointer.online_correction.enabled",
             note="a gesture pick commanded (grasp) or a spoken yes after it",
+        ),
+        KeyUse(
+            "serve",
+            "deixis/{cell}/robot/frame",
+            RobotFrame,
+            note="the robot frame in use, once known",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/robot/frame",
+            RobotFrame,
+            Policy.FIFO,
+            16,
+            note="a new robot frame from `deixis calibrate robot`",
+        ),
+        KeyUse(
+            "query",
+            "deixis/{cell}/robot/frame",
+            RobotFrame,
+            note="once at start, when robot.file gives none",
         ),
         *action_server("deixis/{cell}/orchestrator", TaskGoal, TaskFeedback, TaskResult),
         *action_client(

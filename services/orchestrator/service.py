@@ -26,6 +26,7 @@ from services.runtime.actions import ActionServer, ServerGoal
 from services.runtime.bridge import Policy
 from services.runtime.node import Node, new_goal_id
 from services.speech.gate import TranscriptGate
+from services.workspace.robot_live import LiveRobotFrame
 from settings import SettingsError
 
 log = logging.getLogger(__name__)
@@ -61,6 +62,7 @@ class Orchestrator:
                 self.o.confirm_window_s,
                 confirm_pub.put,
             )
+        self.robot = LiveRobotFrame(node, s.robot.file, s.robot.watch_s)
         strategies = Strategies(node)
         for name in {n for names in self.o.strategies.values() for n in names}:
             strategies.client(name)  # subscribed to feedback and status before the first task
@@ -71,6 +73,7 @@ class Orchestrator:
             self.wrists,
             lambda: self.workspace,
             self.confirmer,
+            lambda: self.robot.current,
         )
         self.server: ActionServer[TaskGoal, TaskResult, TaskFeedback] = ActionServer(
             node,
@@ -147,6 +150,7 @@ async def main(node: Node) -> None:
     tasks = [
         asyncio.create_task(orch.transcripts()),
         asyncio.create_task(orch.workspace_updates()),
+        asyncio.create_task(orch.robot.run()),
     ] + [
         asyncio.create_task(orch.wrist_points(key))
         for key in keys.pointer_hands(s.cell, s.camera.id)

@@ -20,6 +20,7 @@ from services.orchestrator.handover import WristTracker
 from services.orchestrator.race import Strategies
 from services.orchestrator.speed import select_speed
 from services.runtime.actions import GoalAborted, ServerGoal
+from services.workspace.robot_frame import RobotFrameModel
 from settings.orchestrator import OrchestratorSettings
 
 log = logging.getLogger(__name__)
@@ -43,6 +44,13 @@ def unusable(result: SelectionResult, now: float, max_age_s: float) -> str | Non
     return None
 
 
+def in_robot_frame(robot: RobotFrameModel | None, point: Point3 | None) -> Point3 | None:
+    """A workplane point in the robot base frame; None without a robot frame or such a point."""
+    if robot is None or point is None or point.frame != WORKPLANE_FRAME:
+        return None
+    return robot.point_robot(point)
+
+
 @dataclass
 class Outputs:
     """Where a task's effects go (publishers in the service, lists in tests)."""
@@ -60,6 +68,7 @@ class TaskRunner:
         wrists: WristTracker,
         workspace: Callable[[], Workspace | None],
         confirmer: Confirmer | None = None,
+        robot_frame: Callable[[], RobotFrameModel | None] = lambda: None,
     ) -> None:
         self.settings = settings
         self.strategies = strategies
@@ -67,6 +76,7 @@ class TaskRunner:
         self.wrists = wrists
         self.workspace = workspace
         self.confirmer = confirmer
+        self.robot_frame = robot_frame
         #: When the last task succeeded: evidence before it was used up and never counts again.
         self.consumed_until = 0.0
 
@@ -126,6 +136,7 @@ class TaskRunner:
             raise GoalAborted(f"not commanding: {why}")
         assert r.position is not None
         handover = self._handover(feedback) if g.task == "give" else None
+        robot = self.robot_frame()
         command = RobotCommand(
             task_id=task_id,
             action=g.task,
@@ -134,6 +145,8 @@ class TaskRunner:
             position=r.position,
             strategy=r.strategy,
             handover=handover,
+            position_robot=in_robot_frame(robot, r.position),
+            handover_robot=in_robot_frame(robot, handover),
             stamp=now,
         )
         self.outputs.command(command)

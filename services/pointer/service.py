@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from schemas import keys
-from schemas.base import WORKPLANE_FRAME, Hand, Point3, camera_frame
+from schemas.base import ROBOT_BASE_FRAME, WORKPLANE_FRAME, Hand, Point3, camera_frame
 from schemas.camera import Frame
 from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset, TableCovariance
 from schemas.pose import People2D, Person2D
@@ -31,6 +31,8 @@ from services.runtime.node import Node, Publisher
 from services.runtime.pairing import SeqRing
 from services.workspace.live import LiveWorkspace
 from services.workspace.model import WorkspaceModel
+from services.workspace.robot_frame import RobotFrameModel
+from services.workspace.robot_live import LiveRobotFrame
 from services.workspace.startup import initial_workspace
 from settings import Settings, SettingsError
 from settings.pointer import PointerSettings
@@ -87,7 +89,13 @@ class Pointer:
                 self.p.correction_file,
             )
         self.online = _online(self.p)
+        #: The robot base in the workplane, once known: points then carry `point_robot` too.
+        self.robot_frame: RobotFrameModel | None = None
         self.set_workspace(workspace)
+
+    def set_robot_frame(self, robot_frame: RobotFrameModel) -> None:
+        """A new robot frame: only the robot-frame copy of each point changes, so no reset."""
+        self.robot_frame = robot_frame
 
     def set_workspace(self, workspace: WorkspaceModel) -> None:
         """A new table: smoothing windows hold points on the old plane, so they start over."""
@@ -273,6 +281,8 @@ class Pointer:
                     self.last_smoothed[hand] = smoothed
                 valid = smoothed is not None
                 cov = self._covariance(mode, hit, filt, decoded.intr) if valid else None
+                on_table = None if smoothed is None else self.workspace.to_workplane(smoothed)[0]
+                robot = self.robot_frame
                 reason = "ok" if valid else hit.reason if hit.reason != "ok" else "filling filter"
                 out.append(
                     PointedPoint(
@@ -282,11 +292,12 @@ class Pointer:
                         reason=reason,
                         point=None if smoothed is None else Point3.of(cam_frame, smoothed),
                         point_workplane=(
+                            None if on_table is None else Point3.of(WORKPLANE_FRAME, on_table)
+                        ),
+                        point_robot=(
                             None
-                            if smoothed is None
-                            else Point3.of(
-                                WORKPLANE_FRAME, self.workspace.to_workplane(smoothed)[0]
-                            )
+                            if on_table is None or robot is None
+                            else Point3.of(ROBOT_BASE_FRAME, robot.to_robot(on_table)[0])
                         ),
                         raw_point=None if hit.point is None else Point3.of(cam_frame, hit.point),
                         shoulder=(
@@ -373,6 +384,7 @@ async def main(node: Node) -> None:
     collector = asyncio.create_task(_collect_frames(node, frame_key, cam, frames))
     people_sub = node.subscribe(keys.pose_people(s.cell, cam), People2D, Policy.LATEST)
     workspace_task: asyncio.Task[None] | None = None
+    robot_task: asyncio.Task[None] | None = None
     confirm_task: asyncio.Task[None] | None = None
     work_ms = Window()
     rate = RateMeter()
@@ -387,6 +399,8 @@ async def main(node: Node) -> None:
             node, pointer.workspace, s.workspace.file, s.workspace.watch_s, pointer.set_workspace
         )
         workspace_task = asyncio.create_task(live.run())
+        robot = LiveRobotFrame(node, s.robot.file, s.robot.watch_s, pointer.set_robot_frame)
+        robot_task = asyncio.create_task(robot.run())
         if pointer.online is not None:
             confirm_task = asyncio.create_task(_confirmations(node, pointer))
         async for item in people_sub:
@@ -426,7 +440,7 @@ async def main(node: Node) -> None:
                 _publish_projection(pointer, decoded, projection_pub, s.pointer.projection_quality)
     finally:
         collector.cancel()
-        for task in (workspace_task, confirm_task):
+        for task in (workspace_task, robot_task, confirm_task):
             if task is not None:
                 task.cancel()
 
