@@ -114,31 +114,34 @@ async def _touched_pairs(node: Node, settings: Settings, sim: SimTcp | None) -> 
     )
 
 
-async def _publish(node: Node, model: RobotFrameModel, confirm_s: float = 1.5) -> int:
-    """Publish, then count the services that answer the queryable with this frame."""
+async def _publish(node: Node, model: RobotFrameModel, confirm_s: float = 2.0) -> int:
+    """Publish, then count the services that answer the queryable with this frame (until the
+    count holds for two looks in a row, each service taking it in its own time)."""
     key = keys.robot_frame(node.cell)
     pub = node.publisher(key, block=True)
     pub.put(model.to_message())
     loop = asyncio.get_running_loop()
     deadline = loop.time() + confirm_s
+    last = -1
     while True:
         await asyncio.sleep(0.2)
         accepted = 0
-        for raw in await node.get(key, timeout_s=0.5):
+        for raw in await node.get(key, timeout_s=0.5, every_reply=True):
             try:
                 got = RobotFrameModel.from_message(decode(raw.payload, RobotFrame, raw.encoding))
             except (DecodeError, GeometryError):
                 continue
             accepted += got.same_as(model)
-        if accepted or loop.time() >= deadline:
+        if (accepted and accepted == last) or loop.time() >= deadline:
             return accepted
+        last = accepted
 
 
 def _truth(model: RobotFrameModel, settings: Settings) -> dict[str, float]:
     truth = base_pose(settings.sim.robot)
     return {
-        "truth_error_m": float(np.linalg.norm(model.base.translation - truth.translation)),
-        "truth_error_deg": rotation_angle_deg(model.base.rotation, truth.rotation),
+        "truth_error_m": float(np.linalg.norm(model.base.translation - truth[:3, 3])),
+        "truth_error_deg": rotation_angle_deg(model.base.rotation, truth[:3, :3]),
     }
 
 

@@ -316,8 +316,12 @@ class Node:
         payload: bytes | None = None,
         encoding: str | None = None,
         timeout_s: float = 2.0,
+        every_reply: bool = False,
     ) -> list[RawSample]:
-        """Query and gather the replies (error replies are skipped); resolves when Zenoh is done."""
+        """Query and gather the replies (error replies are skipped); resolves when Zenoh is done.
+
+        Zenoh keeps one reply per key by default; `every_reply` keeps all (to count the
+        services that answer on one key)."""
         self.note("query", selector.split("?", 1)[0])
         done: asyncio.Future[list[RawSample]] = self.loop.create_future()
         replies: list[RawSample] = []
@@ -341,6 +345,8 @@ class Node:
             call_soon(self.loop, _resolve, done, replies)
 
         kwargs: dict[str, Any] = {"timeout": timeout_s}
+        if every_reply:
+            kwargs["consolidation"] = zenoh.ConsolidationMode.NONE
         if payload is not None:
             kwargs["payload"] = payload
         if encoding is not None:

@@ -13,7 +13,6 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from services.geometry import RigidTransform
 from settings.sim import RobotConfig, SimConfig
 
 F64 = NDArray[np.float64]
@@ -40,9 +39,13 @@ def rpy_matrix(rpy_deg: ArrayLike) -> F64:
     return out
 
 
-def base_pose(robot: RobotConfig) -> RigidTransform:
-    """The robot base's pose in the workplane: ``p_workplane = R p_base + t`` (the truth)."""
-    return RigidTransform(rpy_matrix(robot.base_rpy_deg), np.asarray(robot.base_position))
+def base_pose(robot: RobotConfig) -> F64:
+    """The robot base's pose in the workplane as a 4x4 matrix, ``p_workplane = M p_base``
+    (the truth)."""
+    m = np.eye(4)
+    m[:3, :3] = rpy_matrix(robot.base_rpy_deg)
+    m[:3, 3] = robot.base_position
+    return m
 
 
 class SimTcp:
@@ -51,24 +54,31 @@ class SimTcp:
     def __init__(self, config: SimConfig, seed: int | None = None) -> None:
         self.robot = config.robot
         self.base = base_pose(self.robot)
-        self._to_base = self.base.inverse()
-        self._rng = np.random.default_rng(config.seed if seed is None else seed)
+        self._to_base = np.linalg.inv(self.base)
+        # Touches and reading noise draw apart, so where the touches land depends on the seed
+        # alone, not on how many readings were taken in between.
+        touch_seed, jitter_seed = np.random.SeedSequence(
+            config.seed if seed is None else seed
+        ).spawn(2)
+        self._touch_rng = np.random.default_rng(touch_seed)
+        self._jitter_rng = np.random.default_rng(jitter_seed)
         board = config.board
         home = np.array([board.width_m / 2, board.height_m / 2, HOME_HEIGHT_M])
         self._from = self._to = self.to_base(home)
         self._start = -math.inf
         # Workplane "up" in the base frame: the tip lifts off the table between touches.
-        self._up = self.base.rotation.T @ np.array([0.0, 0.0, 1.0])
+        self._up = self.base[:3, :3].T @ np.array([0.0, 0.0, 1.0])
 
     def to_base(self, point_workplane: ArrayLike) -> F64:
         """A workplane point in the base frame, exactly (no noise)."""
-        out: F64 = self._to_base.apply(point_workplane)[0]
+        p = np.asarray(point_workplane, dtype=np.float64)
+        out: F64 = self._to_base[:3, :3] @ p + self._to_base[:3, 3]
         return out
 
     def touch(self, point_workplane: ArrayLike, now: float) -> F64:
         """Start moving to touch ``point_workplane``; returns where the tip will land (base)."""
         self._from = self._ideal(now)
-        noise = self._rng.normal(0.0, self.robot.tcp_noise_m, 3)
+        noise = self._touch_rng.normal(0.0, self.robot.tcp_noise_m, 3)
         self._to = self.to_base(point_workplane) + noise
         self._start = now
         return self._to.copy()
@@ -85,6 +95,6 @@ class SimTcp:
 
     def position(self, now: float) -> F64:
         """The tip as its driver reads it now (base frame, m), reading noise included."""
-        jitter = self._rng.normal(0.0, self.robot.tcp_jitter_m, 3)
+        jitter = self._jitter_rng.normal(0.0, self.robot.tcp_jitter_m, 3)
         out: F64 = self._ideal(now) + jitter
         return out

@@ -11,10 +11,16 @@ from hypothesis import strategies as st
 from services.calibrate.truth import rotation_angle_deg
 from services.geometry import RigidFitError, RigidTransform, fit_checked, fit_rigid
 from services.geometry.rigid import spread
-from services.sim.robot import base_pose
-from settings.sim import SimConfig
+from services.sim.robot import base_pose as base_matrix
+from settings.sim import RobotConfig, SimConfig
 
 CORNERS = np.array([[0, 0, 0], [0, 0.6, 0], [0.8, 0.6, 0], [0.8, 0, 0.0]])
+
+
+def base_pose(robot: RobotConfig) -> RigidTransform:
+    """The simulated robot base's true pose in the workplane, as a RigidTransform."""
+    m = base_matrix(robot)
+    return RigidTransform(m[:3, :3], m[:3, 3])
 
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:
