@@ -165,6 +165,11 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Net, list[R
             "calibrate", "calibrate", "calibrate", "aruco", "--samples", "3", "--out", str(out)
         )
         assert _start(calibrate, net).wait(timeout=120) == 0, calibrate.text()[-3000:]
+        robot = tool(
+            "calibrate-robot", "calibrate", "calibrate", "robot", "--source", "sim",
+            "--out", str(logs / "robot.json"), "--set", "calibrate.robot.still_s=0.3",
+        )  # fmt: skip
+        assert _start(robot, net).wait(timeout=120) == 0, robot.text()[-3000:]
         time.sleep(1.0)
     finally:
         for p in reversed(procs):
