@@ -20,6 +20,7 @@ from schemas.pointer import PointedPoint
 from services.geometry import matrix_to_quat, quat_to_matrix
 from services.ros2 import types as t
 from services.workspace.model import WorkspaceModel
+from services.workspace.robot_frame import RobotFrameModel
 
 FloatArray = NDArray[np.float64]
 TASKS: tuple[TaskName, ...] = ("pick", "place", "give")
@@ -50,6 +51,12 @@ class RobotFrame:
 
     rotation: FloatArray
     translation: FloatArray
+
+    @classmethod
+    def from_model(cls, model: RobotFrameModel) -> RobotFrame:
+        """From the frame services use (the robot base in the workplane), inverted."""
+        to_robot = model.base.inverse()
+        return cls(np.array(to_robot.rotation), np.array(to_robot.translation))
 
     @classmethod
     def of(cls, quaternion_xyzw: ArrayLike, translation: ArrayLike) -> RobotFrame:

@@ -9,6 +9,7 @@ from __future__ import annotations
 from schemas.action import TaskFeedback, TaskGoal, TaskResult
 from schemas.interaction import RobotCommand, Transcript
 from schemas.pointer import PointedPoint
+from schemas.robot import RobotFrame
 from schemas.workspace import Workspace
 from services.runtime.manifest import KeyUse, Manifest, Policy, action_client, announced
 
@@ -36,6 +37,26 @@ MANIFEST = Manifest(
             "subscribe", "deixis/{cell}/workspace", Workspace, Policy.LATEST, 1, note="/tf_static"
         ),
         KeyUse("query", "deixis/{cell}/workspace", Workspace, note="at start, until one answers"),
+        KeyUse(
+            "serve",
+            "deixis/{cell}/robot/frame",
+            RobotFrame,
+            note="the robot frame in use, once known",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/robot/frame",
+            RobotFrame,
+            Policy.FIFO,
+            16,
+            note="robot-frame points and the robot base on /tf_static",
+        ),
+        KeyUse(
+            "query",
+            "deixis/{cell}/robot/frame",
+            RobotFrame,
+            note="once at start, when robot.file gives none",
+        ),
         KeyUse(
             "publish",
             "deixis/{cell}/speech/transcript",

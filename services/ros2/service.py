@@ -30,6 +30,7 @@ from services.runtime.actions import ActionClient
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
 from services.workspace.model import WorkspaceModel
+from services.workspace.robot_live import LiveRobotFrame
 from services.workspace.startup import usable
 
 log = logging.getLogger(__name__)
@@ -267,7 +268,17 @@ class Ros2Node:
 
 async def main(node: Node) -> None:
     ros = Ros2Node(node)
+    s = node.settings
+    robot = LiveRobotFrame(
+        node,
+        s.robot.file,
+        s.robot.watch_s,
+        lambda model: ros.set_robot_frame(RobotFrame.from_model(model)),
+    )
+    robot_task = asyncio.create_task(robot.run())
     try:
         await ros.run()
     finally:
+        robot_task.cancel()
+        await asyncio.gather(robot_task, return_exceptions=True)
         await ros.close()

@@ -11,7 +11,7 @@ import pytest
 from schemas.base import Point3
 from schemas.interaction import RobotCommand
 from schemas.pointer import PointedPoint
-from services.geometry import quat_from_axis_angle
+from services.geometry import RigidTransform, quat_from_axis_angle
 from services.ros2 import convert
 from services.ros2 import types as t
 from services.ros2.attachment import Attachment, AttachmentError, gid_of
@@ -27,6 +27,7 @@ from services.ros2.names import (
     topic_key,
 )
 from services.workspace.model import WorkspaceModel
+from services.workspace.robot_frame import RobotFrameModel
 
 # From rmw_zenoh docs/design.md.
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
@@ -239,3 +240,17 @@ def test_robot_commands_and_task_words() -> None:
         convert.task_request("hello")
     with pytest.raises(ValueError):
         convert.task_request("")
+
+
+def test_the_services_robot_frame_gives_the_same_robot_point_as_the_pointer() -> None:
+    """The node's transform comes from the frame `deixis calibrate robot` stores (the robot base
+    in the workplane), inverted: its robot-frame point is the pointer's `point_robot`."""
+    base = RigidTransform.from_quaternion(
+        quat_from_axis_angle([0.0, 0.0, 1.0], np.pi), [1.05, 0.30, 0.0]
+    )
+    model = RobotFrameModel(base, (0.001, 0.001, 0.001))
+    robot = convert.RobotFrame.from_model(model)
+    wp = Point3(frame="workplane", x=0.2, y=0.1, z=0.0)
+    moved = robot.apply(wp, "robot_base")
+    assert moved.as_tuple() == pytest.approx(tuple(model.to_robot(wp.as_tuple())[0]))
+    assert moved.as_tuple() == pytest.approx((0.85, 0.2, 0.0))
