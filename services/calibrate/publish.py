@@ -48,7 +48,7 @@ async def publish_workspace(node: Node, model: WorkspaceModel, confirm_s: float 
     while True:
         await asyncio.sleep(0.2)
         accepted = 0
-        for raw in await node.get(keys.workspace(node.cell), timeout_s=0.5):
+        for raw in await node.get(keys.workspace(node.cell), timeout_s=0.5, every_reply=True):
             try:
                 got = decode(raw.payload, Workspace, raw.encoding)
             except DecodeError:

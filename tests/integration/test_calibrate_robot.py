@@ -18,6 +18,9 @@ from schemas.codec import decode
 from schemas.interaction import RobotCommand
 from schemas.pointer import PointedPoint
 from services.geometry import RigidTransform
+from services.ros2.convert import seconds
+from services.ros2.names import topic_key
+from services.ros2.types import POINT_STAMPED, deserialize, ros_type
 from services.sim.robot import base_pose as base_matrix
 from settings.sim import SimConfig
 from tests.helpers.net import Net
@@ -28,6 +31,10 @@ pytestmark = pytest.mark.integration
 CELL = "demo"
 #: The operator points at T6 over and over and says nothing: the only task is the test's.
 QUIET_SCRIPT = ["--set", 'sim.script.steps=[{ target = "T6" }]']
+#: The demo's services and the ROS 2 node, which follows the robot frame too.
+WITH_ROS2 = ["--set", 'services=["camera","pose","pointer","snap","orchestrator","ros2"]']
+#: `/deixis/pointed/right/robot` as rmw_zenoh keys it (domain 0, the default topics).
+ROS_ROBOT_POINT = topic_key(0, "/deixis/pointed/right/robot", ros_type(POINT_STAMPED))
 FAST_TOUCH = ["--set", "calibrate.robot.still_s=0.5"]
 #: The true robot base frame of the default simulated cell.
 TO_ROBOT = RigidTransform(
@@ -61,12 +68,21 @@ def test_sim_calibration_is_near_the_truth_and_the_cell_then_speaks_robot_frame(
     net: Net, tmp_path: Path
 ) -> None:
     up = start_deixis(
-        "up", "--seconds", "120", "--json", "--quiet", *QUIET_SCRIPT, env=net.env
+        "up", "--seconds", "120", "--json", "--quiet", *QUIET_SCRIPT, *WITH_ROS2, env=net.env
     )  # fmt: skip
     session = _client(net)
     points: list[PointedPoint] = []
     commands: list[RobotCommand] = []
+    ros_points: list[tuple[float, tuple[float, float, float], str]] = []
     lock = threading.Lock()
+
+    def on_ros_point(sample: zenoh.Sample) -> None:
+        msg = deserialize(sample.payload.to_bytes(), POINT_STAMPED)
+        with lock:
+            ros_points.append(
+                (seconds(msg.header.stamp), (msg.point.x, msg.point.y, msg.point.z),
+                 msg.header.frame_id)
+            )  # fmt: skip
 
     def on_point(sample: zenoh.Sample) -> None:
         msg = decode(sample.payload.to_bytes(), PointedPoint, str(sample.encoding))
@@ -83,6 +99,7 @@ def test_sim_calibration_is_near_the_truth_and_the_cell_then_speaks_robot_frame(
         _wait_for(net, f"deixis/{CELL}/status/orchestrator")
         session.declare_subscriber(keys.pointer_hand(CELL, "cam0", "right"), on_point)
         session.declare_subscriber(keys.robot_command(CELL), on_command)
+        session.declare_subscriber(ROS_ROBOT_POINT, on_ros_point)
         out = tmp_path / "cell.robot.json"
         result = run_deixis(
             "calibrate", "robot", "--source", "sim", "--json", "--out", str(out), *FAST_TOUCH,
@@ -99,7 +116,8 @@ def test_sim_calibration_is_near_the_truth_and_the_cell_then_speaks_robot_frame(
         assert max(summary["residual_m"].values()) <= summary["max_residual_m"] == 0.005
         assert summary["truth_error_m"] <= BASE_BOUND_M
         assert summary["truth_error_deg"] <= BASE_BOUND_DEG
-        assert summary["published"]["accepted_by"] == 2  # the pointer and the orchestrator
+        # the pointer, the orchestrator and the ROS 2 node
+        assert summary["published"]["accepted_by"] == 3
         assert "[4/4] touch 103" in result.stderr
         doc = json.loads(out.read_text())
         assert doc["format"] == "deixis.robot/1" and doc["robot"]["source"] == "sim"
@@ -122,6 +140,21 @@ def test_sim_calibration_is_near_the_truth_and_the_cell_then_speaks_robot_frame(
         print(f" pointer: {len(framed)} points, robot frame off the truth by max "
               f"{max(errors) * 1000:.2f} mm")  # fmt: skip
         assert max(errors) <= POINT_BOUND_M
+
+        # The ROS 2 node publishes the same robot-frame points, in base_link.
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            with lock:
+                by_stamp = {p.frame_stamp: p for p in points if p.point_robot is not None}
+                matched = [(by_stamp[s], xyz, f) for s, xyz, f in ros_points if s in by_stamp]
+            if len(matched) >= 10:
+                break
+            time.sleep(0.2)
+        assert len(matched) >= 10, f"{len(matched)} ROS robot points match a pointer point"
+        for pp, xyz, frame_id in matched:
+            assert frame_id == "base_link"
+            assert pp.point_robot is not None
+            assert xyz == pytest.approx(pp.point_robot.as_tuple(), abs=1e-6)
 
         # A robot command carries its target in the robot frame too.
         said = run_deixis("say", "pick the big bolt", env=net.env, timeout=60)
