@@ -71,6 +71,7 @@ COMMANDS: tuple[Command, ...] = (
         "the reference's evaluation protocols, deixis and reference side by side",
     ),
     Command("bench", "cli.bench_cmd", "measure the live pipeline (no WHAT: all)"),
+    Command("view", "cli.view_cmd", "a Foxglove live view of the cell (WebSocket server)"),
 )
 BY_NAME = {c.name: c for c in COMMANDS}
 

@@ -34,6 +34,11 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    if args.service == "view":
+        from cli.view_extra import missing_view
+
+        if missing_view("deixis run view"):
+            return 2
     name = args.name or args.service
     try:
         chunk(name, "service name")

@@ -14,6 +14,7 @@ SERVICES: dict[str, str] = {
     "pointer": "services.pointer.service",
     "snap": "services.snap.service",
     "orchestrator": "services.orchestrator.service",
+    "view": "services.view.service",
 }
 
 

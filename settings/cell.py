@@ -14,6 +14,7 @@ from settings.pointer import PointerSettings
 from settings.pose import PoseSettings
 from settings.sim import SimConfig
 from settings.snap import SnapSettings
+from settings.view import ViewSettings
 from settings.workspace import WorkspaceSettings
 from settings.zenoh import ZenohSettings
 
@@ -33,6 +34,7 @@ class Settings(Section):
     sim: SimConfig = Field(default_factory=SimConfig)
     snap: SnapSettings = Field(default_factory=SnapSettings)
     orchestrator: OrchestratorSettings = Field(default_factory=OrchestratorSettings)
+    view: ViewSettings = Field(default_factory=ViewSettings)
     status_interval_s: float = Field(default=1.0, gt=0)
 
     @field_validator("cell")

@@ -1,0 +1,85 @@
+"""The view's keys (checked by its node at every declaration; rendered into README.md).
+
+It only subscribes (and asks for the workspace once at start): an observer, never in the
+pipeline. Every stream is latest-only or a short queue, so a slow view drops, never delays.
+"""
+
+from __future__ import annotations
+
+from schemas.action import GoalFeedback, GoalStatusArray, SelectionFeedback, TaskFeedback
+from schemas.camera import Frame
+from schemas.interaction import Detections, RobotCommand, Say
+from schemas.pointer import PointedPoint
+from schemas.workspace import Workspace
+from services.runtime.manifest import KeyUse, Manifest, Policy, announced
+
+MANIFEST = Manifest(
+    "view",
+    "a Foxglove WebSocket server: the cell in 3D, its images and what it said (observer)",
+    (
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/camera/{cam}/frame",
+            Frame,
+            Policy.LATEST,
+            1,
+            note="colour and depth JPEGs and the calibration, view.image_hz",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/pointer/{cam}/projection",
+            None,
+            Policy.LATEST,
+            1,
+            encoding="image/jpeg",
+            note="passed on, view.image_hz",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/pointer/{cam}/{hand}",
+            PointedPoint,
+            Policy.FIFO,
+            64,
+            note="every point: the smoothing window is the last pointer.window",
+        ),
+        KeyUse("subscribe", "deixis/{cell}/workspace", Workspace, Policy.LATEST, 1),
+        KeyUse("query", "deixis/{cell}/workspace", Workspace, note="at start, until one answers"),
+        KeyUse("subscribe", "deixis/{cell}/detections", Detections, Policy.LATEST, 1),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/orchestrator/_action/status",
+            GoalStatusArray,
+            Policy.FIFO,
+            16,
+            note="which tasks run",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/orchestrator/_action/feedback",
+            GoalFeedback,
+            Policy.FIFO,
+            64,
+            inner=TaskFeedback,
+            note="each task's name and stages",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/snap/*/_action/feedback",
+            GoalFeedback,
+            Policy.FIFO,
+            64,
+            inner=SelectionFeedback,
+            note="what each strategy waits for",
+        ),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/robot/command",
+            RobotCommand,
+            Policy.FIFO,
+            16,
+            note="the commanded target: the winner",
+        ),
+        KeyUse("subscribe", "deixis/{cell}/feedback/say", Say, Policy.FIFO, 64),
+        *announced(),
+    ),
+)
