@@ -6,6 +6,7 @@ import argparse
 
 from cli.args import add_settings_args, count, count_or_zero, positive
 from cli.lab_extra import missing_lab
+from cli.view_extra import missing_view
 from settings import Settings
 
 SETTINGS_ON_SUBCOMMANDS = True
@@ -64,6 +65,13 @@ def register(p: argparse.ArgumentParser) -> None:
     add_bench_args(b, seconds=60.0, everything=True)
     b = bench.add_parser("pipeline", help="frame -> pointed point latency through real processes")
     add_bench_args(b, seconds=20.0, everything=False)
+    b = bench.add_parser(
+        "view", help="what deixis view with one viewer adds to frame -> pointed point latency"
+    )
+    add_bench_args(b, seconds=20.0, everything=False)
+    b.add_argument(
+        "--rounds", type=count, default=2, help="windows without, then with the view (default 2)"
+    )
     b = bench.add_parser("pose", help="pose inference and frame -> People2D latency, 640x480")
     add_settings_args(b)
     b.add_argument("--seconds", type=positive, default=10.0, help="end-to-end run length")
@@ -74,6 +82,40 @@ def register(p: argparse.ArgumentParser) -> None:
 def run(settings: Settings, args: argparse.Namespace) -> int:
     if missing_lab("deixis bench"):
         return 2
+    if args.bench == "view":
+        return _bench_view(args)
     from lab.bench.live import run_bench
 
     return run_bench(settings, args)
+
+
+def _bench_view(args: argparse.Namespace) -> int:
+    """`deixis bench view`: the view extra, and `websockets` for its one Foxglove client."""
+    import importlib.util
+    import sys
+
+    if missing_view("deixis bench view"):
+        return 2
+    if importlib.util.find_spec("websockets") is None:
+        print(
+            "deixis: bench view needs websockets for its Foxglove client: pip install websockets",
+            file=sys.stderr,
+        )
+        return 2
+    import asyncio
+
+    from lab.bench.live import BenchFailed
+    from lab.view.bench import bench_view, human
+    from schemas.jsonview import dumps
+
+    try:
+        report = asyncio.run(bench_view(args))
+    except BenchFailed as exc:
+        print(f"deixis bench view: {exc}", file=sys.stderr)
+        return 1
+    print(dumps(report) if args.json else human(report), flush=True)
+    failed = {n: c for n, c in report["exit_codes"].items() if c != 0}
+    if failed:
+        print(f"deixis bench view: services exited uncleanly: {failed}", file=sys.stderr)
+        return 1
+    return 0

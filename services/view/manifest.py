@@ -64,12 +64,12 @@ MANIFEST = Manifest(
         ),
         KeyUse(
             "subscribe",
-            "deixis/{cell}/snap/*/_action/feedback",
+            "deixis/{cell}/snap/{strategy}/_action/feedback",
             GoalFeedback,
             Policy.FIFO,
             64,
             inner=SelectionFeedback,
-            note="what each strategy waits for",
+            note="what each strategy waits for (snap.strategies)",
         ),
         KeyUse(
             "subscribe",

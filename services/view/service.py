@@ -183,8 +183,8 @@ class View:
         text = item.msg.feedback.get("text", "")
         self._log(f"{item.msg.feedback.get('stage', '')}: {text}", "orchestrator")
 
-    async def strategy_feedback(self) -> None:
-        key = f"{keys.cell_prefix(self.node.cell)}/snap/*/_action/feedback"
+    async def strategy_feedback(self, strategy: str) -> None:
+        key = keys.action_key(keys.snap_action(self.node.cell, strategy), "feedback")
         async for item in self.node.subscribe(key, GoalFeedback, Policy.FIFO, maxsize=64):
             self._guarded(item, self._on_strategy_feedback)
 
@@ -234,7 +234,9 @@ class View:
 
     def _send_scene(self, snap: Snapshot) -> None:
         settings = self.node.settings
-        self.channels.tf.log(out.frame_transforms(transforms(snap), snap.now))
+        known = transforms(snap)
+        if known:
+            self.channels.tf.log(out.frame_transforms(known, snap.now))
         if self.channels.scene.has_sinks():
             self.channels.scene.log(out.scene_update(build_scene(snap, settings), snap.now))
 
@@ -297,7 +299,7 @@ async def main(node: Node) -> None:
             view.detections(),
             view.task_status(),
             view.task_feedback(),
-            view.strategy_feedback(),
+            *(view.strategy_feedback(name) for name in s.snap.strategies),
             view.commands(),
             view.said(),
             view.scene_ticks(),

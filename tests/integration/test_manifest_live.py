@@ -78,6 +78,8 @@ SERVICES = {
         "orchestrator",
         ["run", "orchestrator", "--set", "pointer.online_correction.enabled=true"],
     ),
+    # Any free port: the view serves its WebSocket beside the Zenoh keys it declares.
+    "view": ("view", ["run", "view", "--set", "view.port=0"]),
 }
 
 
@@ -157,7 +159,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Net, list[R
         task = tool("task", "task", "task", "pick", "--timeout", "30")
         proc = _start(task, net)
         assert wait_until(lambda: "accepted as" in task.text(), 30), task.text()[-3000:]
-        orchestrator = services[-1]
+        orchestrator = next(r for r in services if r.name == "orchestrator")
         assert wait_until(lambda: "/_action/alive/" in _watched(orchestrator), 20)
         assert _stop(proc, 30) == 130, task.text()[-3000:]
         out = logs / "ws.json"
