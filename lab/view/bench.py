@@ -18,7 +18,7 @@ import time
 from collections import Counter
 from typing import Any
 
-from lab.bench.live import START_TIMEOUT_S, WARMUP_S, BenchFailed, _check_alive, _started
+from lab.bench.live import START_TIMEOUT_S, WARMUP_S, BenchFailed, _started
 from lab.bench.live import bench_overrides as pipeline_overrides
 from lab.bench.stats import stats
 from lab.view.client import FoxgloveClient
@@ -104,6 +104,17 @@ class Viewer:
         return received
 
 
+def _running(cell: LocalCell) -> None:
+    """Every child not stopped on purpose still runs, else BenchFailed."""
+    dead = {
+        n: c.exit_code
+        for n, c in cell.children.items()
+        if c.exit_code is not None and not c.stopping
+    }
+    if dead:
+        raise BenchFailed(f"services exited during the run, exit codes {dead}")
+
+
 async def _stop_child(cell: LocalCell, label: str) -> int | None:
     child = cell.children[label]
     child.stopping = True
@@ -163,7 +174,7 @@ async def _run(
             t0 = time.time()
             await asyncio.sleep(args.seconds)
             phases.append({"view": False, "round": r + 1, "t0": t0, "t1": time.time()})
-            _check_alive(cell)
+            _running(cell)
             label = f"view-{r + 1}"
             await cell.start_instance(label, "view")
             viewer = Viewer(url)
@@ -177,7 +188,7 @@ async def _run(
                 viewer_counts += viewer.counts - before
                 viewer_seconds += t1 - t0
                 phases.append({"view": True, "round": r + 1, "t0": t0, "t1": t1})
-                _check_alive(cell)
+                _running(cell)
             finally:
                 viewer_bytes += await viewer.close()
                 code = await _stop_child(cell, label)
