@@ -15,6 +15,7 @@ SERVICES: dict[str, str] = {
     "snap": "services.snap.service",
     "orchestrator": "services.orchestrator.service",
     "ros2": "services.ros2.service",
+    "view": "services.view.service",
 }
 
 

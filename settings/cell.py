@@ -16,6 +16,7 @@ from settings.robot import RobotSettings
 from settings.ros2 import Ros2Settings
 from settings.sim import SimConfig
 from settings.snap import SnapSettings
+from settings.view import ViewSettings
 from settings.workspace import WorkspaceSettings
 from settings.zenoh import ZenohSettings
 
@@ -37,6 +38,7 @@ class Settings(Section):
     snap: SnapSettings = Field(default_factory=SnapSettings)
     orchestrator: OrchestratorSettings = Field(default_factory=OrchestratorSettings)
     ros2: Ros2Settings = Field(default_factory=Ros2Settings)
+    view: ViewSettings = Field(default_factory=ViewSettings)
     status_interval_s: float = Field(default=1.0, gt=0)
 
     @field_validator("cell")

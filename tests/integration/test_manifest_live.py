@@ -92,6 +92,8 @@ SERVICES = {
         ["run", "orchestrator", "--set", "pointer.online_correction.enabled=true"],
     ),
     "ros2": ("ros2", ["run", "ros2"]),
+    # Any free port: the view serves its WebSocket beside the Zenoh keys it declares.
+    "view": ("view", ["run", "view", "--set", "view.port=0"]),
 }
 
 
