@@ -1,4 +1,4 @@
-"""`deixis bench [all|pipeline|pose|ros2]`: the live pipeline measured (lab code, the `lab` extra)."""
+"""`deixis bench [all|pipeline|pose|ros2|view|soak]`: the live pipeline measured (lab code, the `lab` extra)."""
 
 from __future__ import annotations
 
@@ -83,6 +83,27 @@ def register(p: argparse.ArgumentParser) -> None:
     add_settings_args(b)
     b.add_argument("--seconds", type=positive, default=10.0, help="measured window (default 10)")
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
+    b = bench.add_parser(
+        "soak", help="the demo cell for a long run: RSS slope, queues, drops, goals, fds"
+    )
+    add_settings_args(b)
+    b.add_argument("--minutes", type=positive, default=60.0, help="run length (default 60)")
+    b.add_argument(
+        "--every", type=positive, default=60.0, help="seconds between printed lines (default 60)"
+    )
+    b.add_argument(
+        "--goal-every",
+        type=positive,
+        default=2.0,
+        help="seconds between the gesture-pick goals sent to snap (default 2)",
+    )
+    b.add_argument(
+        "--max-slope",
+        type=positive,
+        default=5.0,
+        help="RSS slope per service that fails the run, MB/h (default 5)",
+    )
+    b.add_argument("--json", action="store_true", help="print the report as one JSON line")
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:
@@ -98,6 +119,10 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
         return run_bench_ros2(settings, args)
     if args.bench == "view":
         return _bench_view(args)
+    if args.bench == "soak":
+        from lab.bench.soak import run_soak
+
+        return run_soak(settings, args)
     from lab.bench.live import run_bench
 
     return run_bench(settings, args)

@@ -18,6 +18,11 @@ def setup_logging(level: str = "INFO", service: str = "deixis") -> None:
     root.setLevel(level)
 
 
+#: (kind, key) slots remembered; past this, slots quiet for an interval are forgotten (a peer
+#: inventing keys under a wildcard must not grow the table with uptime).
+MAX_SLOTS = 1024
+
+
 class RateLimitedLog:
     """Log a problem once per (kind, key) per interval, with how many were suppressed meanwhile."""
 
@@ -36,7 +41,19 @@ class RateLimitedLog:
             self._suppressed[slot] = self._suppressed.get(slot, 0) + 1
             return False
         suppressed = self._suppressed.pop(slot, 0)
+        if last is None and len(self._last) >= MAX_SLOTS:
+            self._forget(now)
         self._last[slot] = now
         more = f" ({suppressed} more since last report)" if suppressed else ""
         self._logger.warning("dropped bad input on %s: %s: %s%s", key, kind, detail[:500], more)
         return True
+
+    def _forget(self, now: float) -> None:
+        """Drop the slots whose interval has passed (their suppressed counts are lost), or the
+        oldest half when every slot is recent."""
+        old = [s for s, t in self._last.items() if now - t >= self._interval]
+        if not old:
+            old = sorted(self._last, key=self._last.__getitem__)[: len(self._last) // 2]
+        for slot in old:
+            del self._last[slot]
+            self._suppressed.pop(slot, None)

@@ -13,6 +13,7 @@ import logging
 import os
 import time
 import uuid
+import weakref
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
@@ -147,6 +148,8 @@ class Node:
         #: Every distinct declaration so far, in order -> whether the manifest has it.
         self.declarations: dict[Declared, bool] = {}
         self._queries: set[asyncio.Task[None]] = set()
+        #: The subscription queues alive now, for their depths in the status metrics.
+        self._queues: weakref.WeakSet[RawQueue[Any]] = weakref.WeakSet()
         self.session: zenoh.Session = (
             session if session is not None else open_session(settings.zenoh, tool=not announce)
         )
@@ -247,6 +250,7 @@ class Node:
             self.reject(key, err)
 
         queue = RawQueue(self.loop, policy, maxsize, self.drop, decoder(cls, bad, received))
+        self._queues.add(queue)
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
         return Subscription(queue, lambda: self._undeclare(zsub), on_iterate=self.ready)
@@ -256,6 +260,7 @@ class Node:
     ) -> RawSubscription:
         self.note("subscribe", key_expr, policy=policy, queue=_size(policy, maxsize))
         queue: RawQueue[RawSample] = RawQueue(self.loop, policy, maxsize, self.drop, _as_is)
+        self._queues.add(queue)
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
         return RawSubscription(queue, lambda: self._undeclare(zsub))
@@ -417,6 +422,14 @@ class Node:
 
     # --- status ---------------------------------------------------------------------------------
 
+    def queue_depths(self) -> dict[str, float]:
+        """The deepest subscription queue and all of them together (a soak watches them grow)."""
+        depths = [q.pending() for q in list(self._queues)]
+        return {
+            "queue_depth_max": float(max(depths, default=0)),
+            "queue_depth_total": float(sum(depths)),
+        }
+
     def status(self) -> ServiceStatus:
         c = self.counters
         return ServiceStatus(
@@ -430,7 +443,7 @@ class Node:
             rejected_reasons=dict(c.rejected_reasons),
             dropped=dict(c.dropped),
             published=dict(c.published),
-            metrics={k: float(v) for k, v in self.metrics.items()},
+            metrics={**{k: float(v) for k, v in self.metrics.items()}, **self.queue_depths()},
             detail=self.detail,
         )
 

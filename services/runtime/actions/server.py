@@ -40,6 +40,10 @@ R = TypeVar("R", bound=Message)
 
 log = logging.getLogger(__name__)
 
+#: Finished goals kept for `get_result` at most, besides their age limit: a client sending
+#: goals faster than they age out must not grow the history (nor the status array) without end.
+MAX_KEPT_RESULTS = 256
+
 
 class GoalAborted(Exception):
     """Raise from a handler to end its goal ABORTED with this text as the reason."""
@@ -95,6 +99,7 @@ class ActionServer(Generic[G, R, F]):
         keep_results_s: float = 60.0,
         status_interval_s: float = 1.0,
         max_result_wait_s: float = 60.0,
+        max_kept_results: int = MAX_KEPT_RESULTS,
     ) -> None:
         self.node = node
         self.prefix = prefix
@@ -104,6 +109,7 @@ class ActionServer(Generic[G, R, F]):
         self.keep_results_s = keep_results_s
         self.status_interval_s = status_interval_s
         self.max_result_wait_s = max_result_wait_s
+        self.max_kept_results = max_kept_results
         self.token_key = keys.action_alive(prefix, node.instance)
         self._goals: dict[str, _Goal] = {}
         self._closing = False
@@ -119,6 +125,7 @@ class ActionServer(Generic[G, R, F]):
         n.queryable(keys.action_key(self.prefix, "cancel_goal"), self._on_cancel_goal)
         n.queryable(keys.action_key(self.prefix, "get_result"), self._on_get_result)
         n.liveliness_token(self.token_key)  # withdrawn with the node: clients then see LOST
+        self._count()
         self._housekeeping = n.loop.create_task(self._keep_house())
 
     async def close(self, reason: str = "server stopping", timeout_s: float = 1.0) -> None:
@@ -201,6 +208,7 @@ class ActionServer(Generic[G, R, F]):
         handle = ServerGoal(self, goal_id, goal)
         g.task = self.node.loop.create_task(self._run(g, handle))
         g.task.add_done_callback(lambda _: self._ensure_finished(g))
+        self._count()
         self._publish_status()
         return self._response(goal_id, True, "")
 
@@ -291,6 +299,25 @@ class ActionServer(Generic[G, R, F]):
         g.finished = time.monotonic()
         self._set(g, state)
         g.done.set()
+        self._forget(g.finished)
+
+    def _forget(self, now: float) -> None:
+        """Finished goals older than `keep_results_s`, then the oldest beyond `max_kept_results`."""
+        finished = [(g.finished, gid) for gid, g in self._goals.items() if g.finished is not None]
+        old = [gid for t, gid in finished if now - t > self.keep_results_s]
+        excess = len(finished) - len(old) - self.max_kept_results
+        if excess > 0:
+            young = sorted((t, gid) for t, gid in finished if now - t <= self.keep_results_s)
+            old += [gid for _, gid in young[:excess]]
+        for gid in old:
+            del self._goals[gid]
+        self._count()
+
+    def _count(self) -> None:
+        """Open and kept goals of this server in the node's status metrics."""
+        name = self.prefix.rsplit("/", 1)[-1]
+        self.node.metrics[f"goals_open.{name}"] = float(len(self.active()))
+        self.node.metrics[f"goals_kept.{name}"] = float(len(self._goals))
 
     def _feedback(self, goal_id: str, feedback: F) -> None:
         self._feedback_pub.put(
@@ -317,13 +344,7 @@ class ActionServer(Generic[G, R, F]):
         """Periodic status, and forget results older than `keep_results_s`."""
         while True:
             await asyncio.sleep(self.status_interval_s)
-            now = time.monotonic()
-            for gid in [
-                gid
-                for gid, g in self._goals.items()
-                if g.finished is not None and now - g.finished > self.keep_results_s
-            ]:
-                del self._goals[gid]
+            self._forget(time.monotonic())
             self._publish_status()
 
 
