@@ -152,8 +152,10 @@ async def _report_forever(node: Node, notifier: Notifier) -> None:
     unlinked_since: float | None = None
     cut_off = ""
     loop = asyncio.get_running_loop()
+    outages = OutageMeter(node.metrics)
     while True:
         if expect_link:
+            outages.poll(_router_ids(node), is_linked(node.session), loop.time())
             if is_linked(node.session):
                 unlinked_since = None
                 if cut_off:
@@ -172,6 +174,39 @@ async def _report_forever(node: Node, notifier: Notifier) -> None:
         node.publish_status()
         notifier.status(status_line(node, cut_off))
         await asyncio.sleep(interval)
+
+
+def _router_ids(node: Node) -> frozenset[str]:
+    return frozenset(str(z) for z in node.session.info.routers_zid())
+
+
+class OutageMeter:
+    """Counts the times the service lost its Zenoh router or peers and got them back, in
+    `metrics["zenoh_outages"]`, with `metrics["zenoh_last_outage_s"]` (as long as it was seen
+    unlinked, to the status interval; 0 when a router restarted between two polls, which the
+    new router id gives away). After the outage every status says it happened."""
+
+    def __init__(self, metrics: dict[str, float]) -> None:
+        self.metrics = metrics
+        self.routers: frozenset[str] = frozenset()
+        self.unlinked_since: float | None = None
+        self.was_linked = False  # a peer session opens before it links: no outage yet
+        metrics.setdefault("zenoh_outages", 0.0)
+
+    def poll(self, routers: frozenset[str], linked: bool, now: float) -> None:
+        if not linked:
+            if self.unlinked_since is None and self.was_linked:
+                self.unlinked_since = now
+            return
+        self.was_linked = True
+        replaced = bool(self.routers) and bool(routers) and not (routers & self.routers)
+        if self.unlinked_since is not None or replaced:
+            since = self.unlinked_since if self.unlinked_since is not None else now
+            self.metrics["zenoh_outages"] = self.metrics.get("zenoh_outages", 0.0) + 1.0
+            self.metrics["zenoh_last_outage_s"] = round(now - since, 3)
+        self.unlinked_since = None
+        if routers:
+            self.routers = routers
 
 
 def status_line(node: Node, problem: str = "") -> str:

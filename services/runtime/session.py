@@ -26,6 +26,10 @@ LINK_WAIT_S = 0.5
 #: A tool's scouting delay without multicast scouting (Zenoh's default, 500 ms, is for finding
 #: peers by multicast): the open that reached nothing returns sooner, to say so sooner.
 TOOL_SCOUTING_DELAY_MS = 100
+#: How a session retries a router or peer it lost (Zenoh's defaults: from 1 s, doubling up to
+#: 4 s, so a router back after a long outage was found up to 4 s late). A connect attempt to
+#: a closed port costs little, and the pipeline must resume within 2 s of its router.
+RECONNECT_RETRY = {"period_init_ms": 200, "period_max_ms": 500, "period_increase_factor": 1.5}
 _RUST_SOURCE = re.compile(r"\s*\bat /\S+?\.rs:\d+\.?")
 _JSON5_MESSAGE = re.compile(r'msg: "(.*?)", location')
 _PARSE_ERROR = re.compile(r"-->\s*(\d+:\d+).*\n\s*=\s*([^\n]+)", re.S)
@@ -76,6 +80,7 @@ def build_config(
         conf.insert_json5(
             "connect/exit_on_failure", json.dumps({"peer": False, "client": False, "router": False})
         )
+    conf.insert_json5("connect/retry", json.dumps(RECONNECT_RETRY))
     conf.insert_json5("transport/shared_memory/enabled", json.dumps(settings.shared_memory))
     return conf
 
