@@ -92,7 +92,10 @@ class Frame(Message):
             if self.depth.encoding != "z16":
                 raise ValueError(f"depth must be z16, got {self.depth.encoding}")
             if (self.depth.width, self.depth.height) != (self.color.width, self.color.height):
-                raise ValueError("depth is not aligned to colour (sizes differ)")
+                raise ValueError(
+                    f"depth {self.depth.width}x{self.depth.height} does not match colour "
+                    f"{self.color.width}x{self.color.height} (not aligned)"
+                )
         if self.color.encoding == "z16":
             raise ValueError("colour cannot be z16")
         return self

@@ -63,9 +63,18 @@ def encode(msg: Message) -> tuple[bytes, str]:
         type(msg).model_validate(data)
     except ValidationError as exc:
         raise EncodeError(f"{type(msg).__name__} does not validate: {exc}") from exc
-    layout = blob_layout(type(msg))
-    payload = binpack.packb(data, _default, layout) if layout else packb(data)
-    return payload, encoding_of(type(msg))
+    return _pack(type(msg), data), encoding_of(type(msg))
+
+
+def encode_unchecked(msg: Message) -> tuple[bytes, str]:
+    """Pack without validating: what a faulty producer would send. Only for fault injection
+    (camera.faults), so that subscribers meet a bad message on the wire."""
+    return _pack(type(msg), msg.model_dump(mode="python")), encoding_of(type(msg))
+
+
+def _pack(cls: type[Message], data: dict[str, Any]) -> bytes:
+    layout = blob_layout(cls)
+    return binpack.packb(data, _default, layout) if layout else packb(data)
 
 
 @functools.cache

@@ -82,8 +82,12 @@ class Publisher:
     def put_threadsafe(self, msg: Message) -> None:
         """`put` from a worker thread (a capture thread publishes as soon as it has a frame,
         without waiting for the loop); the note and the count are made on the loop."""
-        self._send(*encode(msg))
-        call_soon(self._node.loop, self._sent_from_thread, type(msg))
+        self.put_raw_threadsafe(*encode(msg), type(msg))
+
+    def put_raw_threadsafe(self, payload: bytes, encoding: str, cls: type[Message]) -> None:
+        """An encoded `cls` message from a worker thread (`put_threadsafe` without encoding)."""
+        self._send(payload, encoding)
+        call_soon(self._node.loop, self._sent_from_thread, cls)
 
     def _note(self, cls: type[Message]) -> None:
         if not self._typed:  # the message type is known from the first put

@@ -16,6 +16,11 @@ class SourceError(Exception):
     """The source cannot deliver (no device, unreadable file). The message says what to check."""
 
 
+class SourceLost(SourceError):
+    """The device went away mid-stream; `open()` again may bring it back (the service retries
+    with backoff)."""
+
+
 class SourceEnded(Exception):
     """A finite source (a recording without loop) has no more frames."""
 
