@@ -23,7 +23,8 @@ QUEUE_FLOOR = 8
 @dataclass(frozen=True, slots=True)
 class Sample:
     """One service at one time: seconds since the start, RSS (bytes), open fds, queue depths,
-    frames dropped so far, action goals open and kept."""
+    frames dropped so far, action goals open and kept (all servers of the service together, and
+    the most any one server keeps)."""
 
     t_s: float
     rss: int
@@ -33,6 +34,7 @@ class Sample:
     dropped: int
     goals_open: int
     goals_kept: int
+    goals_kept_most: int = 0
 
 
 def slope_per_hour(t_s: Sequence[float], values: Sequence[float]) -> float | None:
@@ -67,6 +69,7 @@ class Verdict:
     fds_end: int
     goals_open_max: int
     goals_kept_max: int
+    goals_kept_one_server_max: int
     failures: tuple[str, ...]
 
     def to_json(self) -> dict[str, object]:
@@ -80,6 +83,7 @@ class Verdict:
             "fds_end": self.fds_end,
             "goals_open_max": self.goals_open_max,
             "goals_kept_max": self.goals_kept_max,
+            "goals_kept_one_server_max": self.goals_kept_one_server_max,
             "failures": list(self.failures),
         }
 
@@ -87,7 +91,7 @@ class Verdict:
 def judge(samples: Sequence[Sample], warmup_s: float, max_slope_mb_per_h: float) -> Verdict:
     """Fit after the warm-up; fail on an RSS slope above the bound or a growing queue."""
     if not samples:
-        return Verdict(None, 0.0, 0, 0, 0, 0, 0, 0, ("no samples",))
+        return Verdict(None, 0.0, 0, 0, 0, 0, 0, 0, 0, ("no samples",))
     fitted = [s for s in samples if s.t_s >= warmup_s] or list(samples)
     slope = slope_per_hour([s.t_s for s in fitted], [s.rss / MB for s in fitted])
     failures: list[str] = []
@@ -107,5 +111,6 @@ def judge(samples: Sequence[Sample], warmup_s: float, max_slope_mb_per_h: float)
         fds_end=samples[-1].fds,
         goals_open_max=max(s.goals_open for s in samples),
         goals_kept_max=max(s.goals_kept for s in samples),
+        goals_kept_one_server_max=max(s.goals_kept_most for s in samples),
         failures=tuple(failures),
     )

@@ -59,6 +59,12 @@ def _metric_sum(status: ServiceStatus | None, prefix: str) -> int:
     return int(sum(v for k, v in status.metrics.items() if k.startswith(prefix)))
 
 
+def _metric_max(status: ServiceStatus | None, prefix: str) -> int:
+    if status is None:
+        return 0
+    return int(max((v for k, v in status.metrics.items() if k.startswith(prefix)), default=0))
+
+
 class SoakProbe:
     """The latest ServiceStatus per service, the samples per service, the goals sent."""
 
@@ -98,6 +104,7 @@ class SoakProbe:
                     dropped=sum(st.dropped.values()) if st is not None else 0,
                     goals_open=_metric_sum(st, "goals_open."),
                     goals_kept=_metric_sum(st, "goals_kept."),
+                    goals_kept_most=_metric_max(st, "goals_kept."),
                 )
             )
 

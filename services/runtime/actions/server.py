@@ -314,10 +314,11 @@ class ActionServer(Generic[G, R, F]):
         self._count()
 
     def _count(self) -> None:
-        """Open and kept goals of this server in the node's status metrics."""
+        """Open goals, and finished ones kept for get_result, in the node's status metrics."""
         name = self.prefix.rsplit("/", 1)[-1]
-        self.node.metrics[f"goals_open.{name}"] = float(len(self.active()))
-        self.node.metrics[f"goals_kept.{name}"] = float(len(self._goals))
+        open_goals = len(self.active())
+        self.node.metrics[f"goals_open.{name}"] = float(open_goals)
+        self.node.metrics[f"goals_kept.{name}"] = float(len(self._goals) - open_goals)
 
     def _feedback(self, goal_id: str, feedback: F) -> None:
         self._feedback_pub.put(
