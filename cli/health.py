@@ -58,6 +58,7 @@ async def check(settings: Settings, service: str, timeout_s: float) -> tuple[boo
             "rejected": sum(st.rejected.values()),
             "dropped": sum(st.dropped.values()),
             "detail": st.detail,
+            "zenoh_outages": int(st.metrics.get("zenoh_outages", 0)),
         }
     finally:
         await node.close()

@@ -30,7 +30,13 @@ from services.runtime.session import build_config
 from settings.zenoh import ZenohSettings
 from tests.helpers.net import TEST_POSE_BACKEND, free_port
 from tests.helpers.paths import ROOT
-from tests.helpers.processes import deixis_cmd, start_deixis, stop_deixis
+from tests.helpers.processes import (
+    deixis_cmd,
+    last_json_line,
+    run_deixis,
+    start_deixis,
+    stop_deixis,
+)
 
 pytestmark = pytest.mark.integration
 
@@ -206,6 +212,12 @@ def test_services_resume_after_a_router_sigkill_and_restart(
     router, observer, _ = cell
     back, resumed = outage_and_back(router, observer, 0.5)
     check_resumed(resumed, observer, back)
+    # `deixis health` on the other side of the router says it too.
+    env = dict(os.environ, DEIXIS_ZENOH__MODE="client", DEIXIS_ZENOH__LISTEN="[]")
+    env["DEIXIS_ZENOH__CONNECT"] = json.dumps([router.endpoint])
+    result = run_deixis("health", "pointer", env=env, timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert last_json_line(result.stdout)["zenoh_outages"] >= 1, result.stdout
 
 
 @pytest.mark.slow
