@@ -5,10 +5,13 @@ points from a stale frame, and pointing resumes by itself once the camera is bac
 
 from __future__ import annotations
 
+import os
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import zenoh
 
@@ -23,6 +26,13 @@ from tests.helpers.net import Net
 from tests.helpers.processes import last_json_line, start_deixis, stop_deixis
 
 pytestmark = pytest.mark.integration
+
+
+def rs_available() -> None:
+    """Skip without pyrealsense2, unless a CI job requires it (DEIXIS_REQUIRE_REALSENSE=1)."""
+    if os.environ.get("DEIXIS_REQUIRE_REALSENSE") != "1":
+        pytest.importorskip("pyrealsense2", exc_type=ImportError)
+
 
 DISCONNECT_AT_S = 8.0
 DISCONNECT_S = 3.0
@@ -126,3 +136,55 @@ def test_camera_faults_are_survived_and_reported(net: Net) -> None:
         st = watch.of(name)[-1][1]
         assert st.rejected.get(frame_key) == 1, (name, st.rejected)
         assert st.rejected_reasons.get("size_mismatch") == 1, (name, st.rejected_reasons)
+
+
+def test_a_realsense_recording_closed_and_reopened_by_the_camera_service(
+    net: Net, hub: object, tmp_path: Path
+) -> None:
+    """The RealSense code path (librealsense playback of a software-device recording): the
+    camera's pipeline is stopped at a disconnect and started again by the service's reopen."""
+    rs_available()
+    from services.camera.sources.recording import write_recording
+
+    w, h = 64, 48
+    frames = [
+        (np.full((h, w, 3), i, np.uint8), np.full((h, w), 1000 + i, np.uint16)) for i in range(30)
+    ]
+    path = tmp_path / "rec.db3"
+    write_recording(
+        path, frames, fx=50.0, fy=50.0, ppx=32.0, ppy=24.0, depth_scale=0.001, fps=30.0, pace=False
+    )
+    watch = Watch(net.endpoint)
+    sets = [
+        "camera.source=playback",
+        f"camera.playback.path={path}",
+        "camera.playback.loop=true",
+        f"camera.width={w}",
+        f"camera.height={h}",
+        "camera.faults.disconnect_at=[2.0]",
+        "camera.faults.disconnect_s=1.5",
+    ]
+    cam = start_deixis("run", "camera", *[a for x in sets for a in ("--set", x)], env=net.env)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            camera = watch.of("camera")
+            if camera and camera[-1][1].metrics.get("camera_outages", 0) >= 1:
+                break
+            time.sleep(0.2)
+        time.sleep(1.0)
+    finally:
+        code, _, err = stop_deixis(cam)
+        watch.close()
+    assert code == 0, err[-3000:]
+    camera = watch.of("camera")
+    assert any(st.state == "waiting" and "injected disconnect" in st.detail for _, st in camera), [
+        (st.state, st.detail) for _, st in camera
+    ]
+    last = camera[-1][1]
+    assert last.metrics["reconnects"] >= 1 and last.metrics["camera_outages"] >= 1, last.metrics
+    gaps = [(b - a, b) for a, b in zip(watch.frames, watch.frames[1:], strict=False)]
+    gap, back = max(gaps)
+    assert gap >= 1.0, gap
+    assert sum(1 for t in watch.frames if t > back) >= 10  # replaying again
+    assert "reopened after" in err
