@@ -20,7 +20,7 @@ from services.camera.sources.base import (
     SourceError,
     SourceLost,
 )
-from services.camera.sources.faults import INJECTED, FaultySource
+from services.camera.sources.faults import INJECTED, CaptureDropped, FaultySource
 from services.camera.sources.synthetic import SyntheticSource, truth_message
 from services.camera.table import SourceTable
 from services.runtime.bridge import off_loop
@@ -224,6 +224,9 @@ async def main(node: Node) -> None:
             except SourceEnded:
                 log.info("camera %s: end of recording after %d frames", cam.id, seq)
                 return
+            except CaptureDropped:
+                seq += 1
+                continue
             except BadCapture as exc:
                 node.reject_kind(keys.camera_frame(s.cell, cam.id), "bad_capture", str(exc))
                 seq += 1

@@ -27,6 +27,11 @@ log = logging.getLogger(__name__)
 INJECTED = "injected_fault"
 
 
+class CaptureDropped(Exception):
+    """An injected lost capture: the service publishes nothing for this frame number (the
+    simulated world still moves on, so the next frame's truth stays its own)."""
+
+
 class FaultySource:
     """Wraps `inner`; `clock` (monotonic seconds) is injectable for tests."""
 
@@ -71,28 +76,29 @@ class FaultySource:
         return self.inner.open()
 
     def read(self) -> Capture:
+        """The inner source's next capture, or the fault due now: SourceLost during a
+        disconnect, a blocking stall, CaptureDropped, a half-size depth frame."""
         f = self.faults
-        while True:
-            left = self._disconnected()
-            if left is not None:
-                self._count("disconnect")
-                raise SourceLost(f"injected disconnect for {f.disconnect_s:g} s")
-            if f.stall_s > 0 and f.every_s > 0 and self._elapsed() >= self._next_stall:
-                self._next_stall = self._elapsed() + f.every_s
-                self._count("stall")
-                log.warning("camera fault: stalling %.2f s", f.stall_s)
-                if self._closed.wait(f.stall_s):
-                    raise SourceError("source closed during an injected stall")
-            capture = self.inner.read()
-            self._captures += 1
-            if f.drop_every and self._captures % f.drop_every == 0:
-                self._count("drop")
-                continue
-            if self._captures in f.wrong_depth_size_at and capture.depth is not None:
-                self._count("wrong_depth_size")
-                capture.depth = np.ascontiguousarray(capture.depth[::2, ::2])
-                capture.extra[INJECTED] = "wrong_depth_size"
-            return capture
+        left = self._disconnected()
+        if left is not None:
+            self._count("disconnect")
+            raise SourceLost(f"injected disconnect for {f.disconnect_s:g} s")
+        if f.stall_s > 0 and f.every_s > 0 and self._elapsed() >= self._next_stall:
+            self._next_stall = self._elapsed() + f.every_s
+            self._count("stall")
+            log.warning("camera fault: stalling %.2f s", f.stall_s)
+            if self._closed.wait(f.stall_s):
+                raise SourceError("source closed during an injected stall")
+        capture = self.inner.read()
+        self._captures += 1
+        if f.drop_every and self._captures % f.drop_every == 0:
+            self._count("drop")
+            raise CaptureDropped(f"capture {self._captures}")
+        if self._captures in f.wrong_depth_size_at and capture.depth is not None:
+            self._count("wrong_depth_size")
+            capture.depth = np.ascontiguousarray(capture.depth[::2, ::2])
+            capture.extra[INJECTED] = "wrong_depth_size"
+        return capture
 
     def workspace(self) -> Workspace | None:
         return self.inner.workspace()

@@ -15,7 +15,7 @@ if os.environ.get("DEIXIS_REQUIRE_REALSENSE") != "1":
     pytest.importorskip("pyrealsense2", exc_type=ImportError)
 
 from services.camera.sources.base import SourceError, SourceLost
-from services.camera.sources.faults import FaultySource
+from services.camera.sources.faults import CaptureDropped, FaultySource
 from services.camera.sources.playback import PlaybackSource
 from services.camera.sources.recording import write_recording
 from settings.camera import CameraFaults
@@ -62,8 +62,15 @@ def test_no_faults_is_not_enabled() -> None:
 def test_every_third_capture_is_lost(recording: Path) -> None:
     source = FaultySource(playback(recording), CameraFaults(drop_every=3))
     source.open()
+    got: list[int] = []
     try:
-        got = [int(c.depth[0, 0]) for c in (source.read() for _ in range(6)) if c.depth is not None]
+        for _ in range(8):
+            try:
+                capture = source.read()
+            except CaptureDropped:
+                continue
+            assert capture.depth is not None
+            got.append(int(capture.depth[0, 0]))
     finally:
         source.close()
     assert got == [0, 1, 3, 4, 6, 7]
