@@ -18,6 +18,10 @@ from services.runtime.node import Node
 StrategyGoal = ClientGoal[SelectionResult, SelectionFeedback]
 
 
+#: Goal ids whose strategy name is remembered (the newest); older ones fall back on the prefix.
+MAX_NAMES = 256
+
+
 class Strategies:
     """One action client per strategy server, made on first use."""
 
@@ -48,6 +52,8 @@ class Strategies:
     ) -> StrategyGoal:
         g = await self.client(name).send_goal(goal)
         self.names[g.goal_id] = name
+        while len(self.names) > MAX_NAMES:  # the oldest first: a name is needed while it runs
+            del self.names[next(iter(self.names))]
         if on_feedback is not None:
             g.on_feedback(lambda fb: on_feedback(name, fb))
         return g

@@ -39,6 +39,8 @@ F = TypeVar("F", bound=Message)
 
 log = logging.getLogger(__name__)
 
+#: Finished goals are remembered this long (their feedback may still arrive, late).
+KEEP_FINISHED_S = 60.0
 #: Pause after a get_result that came back with no answer, so a vanished server is not spun on.
 _RETRY_S = 0.2
 
@@ -242,7 +244,16 @@ class ActionClient(Generic[R, F]):
             if g.server == key and not g.done():
                 g._finish(GoalState.LOST, f"action server {key} vanished")
 
-    def _forget_old(self, keep: int = 256) -> None:
+    def _forget_old(self, keep: int = 256, max_age_s: float = KEEP_FINISHED_S) -> None:
+        """Forget finished goals older than `max_age_s`, then the oldest beyond `keep`: a
+        client that sends a few goals a minute must not hold hours of them."""
+        now = time.time()
+        for gid in [
+            gid
+            for gid, g in self._goals.items()
+            if g.finished_at is not None and now - g.finished_at > max_age_s
+        ]:
+            del self._goals[gid]
         if len(self._goals) <= keep:
             return
         for gid in [gid for gid, g in self._goals.items() if g.done()][: len(self._goals) - keep]:
