@@ -10,6 +10,7 @@ import pytest
 
 from lab.bench.growth import Sample, judge, queue_grows, slope_per_hour
 from schemas.action import SelectionFeedback, SelectionGoal, SelectionResult
+from services.runtime.actions.client import KEEP_FINISHED_S, ActionClient
 from services.runtime.actions.server import ActionServer, GoalAborted, ServerGoal
 from services.runtime.counters import OTHER_KEY, Counters
 from services.runtime.lifecycle import OutageMeter
@@ -114,3 +115,26 @@ def test_an_action_server_keeps_at_most_its_count_of_finished_goals() -> None:
     kept, metrics = asyncio.run(run())
     assert kept == 5
     assert metrics["goals_kept.gp"] == 5 and metrics["goals_open.gp"] == 0
+
+
+def test_an_action_client_forgets_finished_goals_after_a_minute() -> None:
+    async def run() -> tuple[int, int]:
+        settings = load_settings(None, ["zenoh.connect=[]", "zenoh.listen=[]"], environ={})
+        node = Node("bounds", settings, announce=False)
+        client: ActionClient[SelectionResult, SelectionFeedback] = ActionClient(
+            node, "deixis/t/snap/gp", SelectionResult, SelectionFeedback, query_timeout_s=0.05
+        )
+        try:
+            old = [await client.send_goal(SelectionGoal()) for _ in range(3)]
+            assert all(g.done() for g in old)  # no server: rejected after the query timeout
+            before = len(client._goals)
+            for g in old:
+                assert g.finished_at is not None
+                g.finished_at -= KEEP_FINISHED_S + 1.0
+            await client.send_goal(SelectionGoal())
+            return before, len(client._goals)
+        finally:
+            await node.close()
+
+    before, after = asyncio.run(run())
+    assert (before, after) == (3, 1)
