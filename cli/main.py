@@ -71,6 +71,9 @@ COMMANDS: tuple[Command, ...] = (
         "the reference's evaluation protocols, deixis and reference side by side",
     ),
     Command("bench", "cli.bench_cmd", "measure the live pipeline (no WHAT: all)"),
+    Command("record", "cli.record_cmd", "record every Zenoh key of the cell (or KEYEXPRs) to MCAP"),
+    Command("replay", "cli.replay_cmd", "put a recording back on its Zenoh keys, on time"),
+    Command("export", "cli.export_cmd", "convert a recording for ROS 2 users (a rosbag2 bag)"),
 )
 BY_NAME = {c.name: c for c in COMMANDS}
 

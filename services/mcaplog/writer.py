@@ -1,0 +1,111 @@
+"""Write Zenoh samples to an MCAP file in deixis's layout (see `services.mcaplog.layout`).
+
+Chunks are compressed (zstd by default, lz4 or none on request) and the file is finished with
+its summary and indexes by `close()`; a file whose writer died keeps every complete chunk, and
+`services.mcaplog.reader` reads those back.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import BinaryIO, Literal
+
+from mcap.writer import CompressionType, Writer
+
+from services.mcaplog.layout import (
+    PROFILE,
+    SCHEMA_ENCODING,
+    ZENOH_ENCODING,
+    channel_spec,
+    schema_text,
+    stamp_of,
+)
+
+Compression = Literal["zstd", "lz4", "none"]
+COMPRESSIONS: dict[str, CompressionType] = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
+#: Bytes of messages per chunk before it is compressed and written (one frame is ~1.5 MB).
+CHUNK_SIZE = 4 * 1024 * 1024
+LIBRARY = "deixis"
+
+
+class McapLogWriter:
+    """One recording being written. Not thread-safe: one writer thread owns it."""
+
+    def __init__(self, path: str | Path, compression: Compression = "zstd") -> None:
+        self.path = Path(path)
+        self._file: BinaryIO = self.path.open("wb")
+        self._writer = Writer(
+            self._file, chunk_size=CHUNK_SIZE, compression=COMPRESSIONS[compression]
+        )
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[tuple[str, str], int] = {}
+        self._sequence: dict[int, int] = {}
+        self.messages = 0
+        self.payload_bytes = 0
+        self._closed = False
+
+    def write(
+        self, key: str, encoding: str, payload: bytes, log_time_ns: int, stamp: float | None = None
+    ) -> None:
+        """One sample: log time = when it was received; publish time = its own `stamp` (read
+        from the payload when not given), else the log time."""
+        channel = self._channel(key, encoding)
+        if stamp is None:
+            stamp = stamp_of(payload, encoding)
+        publish_ns = round(stamp * 1e9) if stamp is not None else log_time_ns
+        seq = self._sequence[channel] = self._sequence[channel] + 1
+        self._writer.add_message(
+            channel, log_time=log_time_ns, data=payload, publish_time=publish_ns, sequence=seq
+        )
+        self.messages += 1
+        self.payload_bytes += len(payload)
+
+    def bytes_written(self) -> int:
+        """Bytes in the file so far (compressed chunks; the open chunk is not counted)."""
+        return self._file.tell()
+
+    def close(self) -> None:
+        """Finish the file (last chunk, summary, indexes, footer); safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    def _channel(self, key: str, encoding: str) -> int:
+        found = self._channels.get((key, encoding))
+        if found is not None:
+            return found
+        spec = channel_spec(key, encoding)
+        schema_id = 0
+        if spec.schema_name is not None:
+            schema_id = self._schemas.get(spec.schema_name, 0)
+            if not schema_id:
+                schema_id = self._writer.register_schema(
+                    f"deixis.{spec.schema_name}",
+                    SCHEMA_ENCODING,
+                    schema_text(spec.schema_name),
+                )
+                self._schemas[spec.schema_name] = schema_id
+        channel = self._writer.register_channel(
+            spec.topic,
+            spec.message_encoding,
+            schema_id=schema_id,
+            metadata={ZENOH_ENCODING: spec.zenoh_encoding},
+        )
+        self._channels[(key, encoding)] = channel
+        self._sequence[channel] = 0
+        return channel
+
+    def __enter__(self) -> McapLogWriter:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
