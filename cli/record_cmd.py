@@ -50,7 +50,9 @@ async def _record(settings: Settings, args: argparse.Namespace, path: Path) -> i
     keyexprs = list(args.keyexpr) or default_keyexprs(settings.cell)
     chosen = [zenoh.KeyExpr(k) for k in keyexprs]
     query_keys = [
-        k for k in latest_value_keys(settings.cell) if any(c.intersects(zenoh.KeyExpr(k)) for c in chosen)
+        k
+        for k in latest_value_keys(settings.cell)
+        if any(c.intersects(zenoh.KeyExpr(k)) for c in chosen)
     ]
     node = Node("record", settings, announce=False)
     loop = asyncio.get_running_loop()
@@ -58,7 +60,10 @@ async def _record(settings: Settings, args: argparse.Namespace, path: Path) -> i
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
     if not await wait_linked(node.session):
-        print(f"deixis record: {unreachable(settings.zenoh)}; recording whatever comes", file=sys.stderr)
+        print(
+            f"deixis record: {unreachable(settings.zenoh)}; recording whatever comes",
+            file=sys.stderr,
+        )
     recorder = Recorder(
         node.session, path, keyexprs, query_keys=query_keys, compression=args.compression
     )
@@ -129,7 +134,9 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
 
 
 def register(p: argparse.ArgumentParser) -> None:
-    p.add_argument("file", metavar="FILE.mcap", help="the recording to write (replaced if it exists)")
+    p.add_argument(
+        "file", metavar="FILE.mcap", help="the recording to write (replaced if it exists)"
+    )
     p.add_argument(
         "keyexpr",
         nargs="*",

@@ -53,7 +53,7 @@ def bad_file(path: Path) -> str | None:
 
 
 async def _replay(settings: Settings, args: argparse.Namespace, path: Path) -> int:
-    from services.recorder.replay import ReplayOptions, Replayer
+    from services.recorder.replay import Replayer, ReplayOptions
     from services.runtime.node import Node
     from services.runtime.session import unreachable, wait_linked
 

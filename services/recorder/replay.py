@@ -126,15 +126,15 @@ class Replayer:
         self.report.published += 1
 
     def _answerer(self, key: str) -> QueryHandler:
-        async def answer(_: QueryIn) -> Message | None:
+        async def answer(query: QueryIn) -> Message | None:
             found = self._latest.get(key)
             if found is None:
                 return None
             payload, encoding = found
-            _, name, _ = parse_encoding(encoding)
+            name = parse_encoding(encoding)[1]
             cls = BY_NAME.get(name or "")
             if cls is None:
-                raise QueryError(f"recorded {key} is not a deixis message ({encoding})")
+                raise QueryError(f"recorded {query.key} is not a deixis message ({encoding})")
             try:
                 return decode(payload, cls, encoding)
             except DecodeError as exc:

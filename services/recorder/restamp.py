@@ -38,11 +38,7 @@ def restamp(payload: bytes, encoding: str, offset_s: float) -> bytes:
 def _shift(value: Any, offset_s: float) -> Any:
     if isinstance(value, dict):
         return {
-            k: (
-                v + offset_s
-                if k in TIME_FIELDS and _is_time(v)
-                else _shift(v, offset_s)
-            )
+            k: (v + offset_s if k in TIME_FIELDS and _is_time(v) else _shift(v, offset_s))
             for k, v in value.items()
         }
     if isinstance(value, list):

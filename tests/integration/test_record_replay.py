@@ -18,7 +18,7 @@ from cli.record_cmd import READY_TEXT
 from schemas.codec import encode
 from schemas.interaction import Say, Transcript
 from tests.helpers.net import Net
-from tests.helpers.processes import last_json_line, run_deixis, start_deixis, stop_deixis
+from tests.helpers.processes import run_deixis, start_deixis, stop_deixis
 
 pytestmark = pytest.mark.integration
 
@@ -65,7 +65,9 @@ def _samples() -> list[tuple[str, str, bytes]]:
             payload, enc = encode(Transcript(text=f"word {i}", source="test", stamp=time.time()))
             out.append((f"{PREFIX}/a/transcript", enc, payload))
         elif kind == 2:
-            out.append((f"{PREFIX}/b/projection", "image/jpeg", rng.randbytes(rng.randint(1, 5000))))
+            out.append(
+                (f"{PREFIX}/b/projection", "image/jpeg", rng.randbytes(rng.randint(1, 5000)))
+            )
         else:
             out.append((f"{PREFIX}/b/blob", "zenoh/bytes", rng.randbytes(200_000)))
     return out
