@@ -9,19 +9,24 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import logging
+import os
 import signal
 import sys
 import time
 from collections import defaultdict
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import zenoh
 
 from cli.args import positive
+from cli.record_cmd import READY_TEXT, bad_arguments
 from cli.task_judge import TaskJudge, watch_tasks
 from cli.truth_errors import TruthErrors
+from cli.view_extra import missing_view
 from schemas import keys
 from schemas.base import Hand
 from schemas.jsonview import dumps
@@ -29,12 +34,15 @@ from schemas.pointer import PointedPoint
 from schemas.pose import People2D
 from schemas.sim import SimTruth
 from schemas.workspace import Workspace
-from services.launch import LocalCell
+from services.launch import LocalCell, die_with_parent
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
 from settings import Settings
 
 log = logging.getLogger("deixis.up")
+#: How long `--record` waits for the recorder to subscribe, and for it to finish its file.
+RECORDER_START_S = 20.0
+RECORDER_STOP_S = 60.0
 
 
 class PoseSummary:
@@ -89,6 +97,9 @@ class UpRun:
         self.last_truth: SimTruth | None = None
         self.started = time.monotonic()
         self.workspace: dict[str, Any] | None = None
+        self.recorder: asyncio.subprocess.Process | None = None
+        self._recorder_pump: asyncio.Task[None] | None = None
+        self.recording: dict[str, Any] | None = None
 
     def _count(self, sample: zenoh.Sample) -> None:
         self.counts[str(sample.key_expr)] += 1  # Zenoh thread; a dict increment is GIL-safe
@@ -119,6 +130,15 @@ class UpRun:
             loop.add_signal_handler(sig, stop.set)
         if self.args.seconds is not None:
             loop.call_later(self.args.seconds, stop.set)
+        if self.args.record is not None and not await self._start_recorder():
+            await self._stop_recorder()
+            for task in tasks:
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+            await node.close()
+            counter.undeclare()  # type: ignore[no-untyped-call]
+            self.cell.close_hub()
+            return 1
         await self.cell.start(list(s.services))
         print(
             f"deixis up: cell {s.cell}, services {', '.join(s.services) or '(none)'}; "
@@ -136,6 +156,7 @@ class UpRun:
         progress.cancel()
         self.workspace = await self._workspace_in_use(node)
         await self.cell.stop()
+        await self._stop_recorder()
         for task in tasks:
             task.cancel()
         await asyncio.gather(*tasks, progress, return_exceptions=True)
@@ -147,7 +168,83 @@ class UpRun:
             print(dumps(summary), flush=True)
         else:
             print(self.human(summary), flush=True)
-        return 0 if self.cell.all_exited_cleanly() else 1
+        recorded = self.recording is None or self.recording.get("exit_code") == 0
+        return 0 if self.cell.all_exited_cleanly() and recorded else 1
+
+    async def _start_recorder(self) -> bool:
+        """`deixis record FILE` as a child process (its own GIL and writer thread), started and
+        subscribed before the services so it sees their first samples."""
+        cmd = [sys.executable, "-m", "cli.main", "record", self.args.record, "--json", "--quiet"]
+        if self.args.cell:
+            cmd += ["--cell", self.args.cell]
+        for item in self.args.overrides:
+            cmd += ["--set", item]
+        if self.args.log_level:
+            cmd += ["--log-level", self.args.log_level]
+        self.recorder = await asyncio.create_subprocess_exec(
+            *cmd,
+            stdout=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.PIPE,
+            stdin=asyncio.subprocess.DEVNULL,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+            start_new_session=True,  # Ctrl-C reaches us; we stop it after the services
+            preexec_fn=die_with_parent if sys.platform == "linux" else None,
+        )
+        ready = asyncio.Event()
+        self._recorder_pump = asyncio.create_task(self._pump_recorder(ready))
+        waiter = asyncio.create_task(ready.wait())
+        exited = asyncio.create_task(self.recorder.wait())
+        await asyncio.wait(
+            {waiter, exited}, timeout=RECORDER_START_S, return_when=asyncio.FIRST_COMPLETED
+        )
+        waiter.cancel()
+        exited.cancel()
+        if not ready.is_set():
+            print(f"deixis up: the recorder did not start ({self.args.record})", file=sys.stderr)
+            return False
+        return True
+
+    async def _pump_recorder(self, ready: asyncio.Event) -> None:
+        assert self.recorder is not None and self.recorder.stderr is not None
+        async for raw in self.recorder.stderr:
+            line = raw.decode(errors="replace").rstrip()
+            if line.startswith(READY_TEXT):
+                ready.set()
+            if (
+                not (self.args.quiet or self.args.json)
+                or " ERROR " in line
+                or "deixis record: " in line
+            ):
+                print(f"[record] {line}", file=sys.stderr, flush=True)
+
+    async def _stop_recorder(self) -> None:
+        """SIGINT the recorder once the services stopped; it finishes the file and reports."""
+        proc = self.recorder
+        if proc is None:
+            return
+        if proc.returncode is None:
+            proc.send_signal(signal.SIGINT)
+        assert proc.stdout is not None
+        try:
+            out = await asyncio.wait_for(proc.stdout.read(), RECORDER_STOP_S)
+            code = await asyncio.wait_for(proc.wait(), RECORDER_STOP_S)
+        except TimeoutError:
+            print("deixis up: the recorder did not finish in time; killing it", file=sys.stderr)
+            proc.kill()
+            out, code = b"", await proc.wait()
+        if self._recorder_pump is not None:
+            await asyncio.gather(self._recorder_pump, return_exceptions=True)
+        lines = [line for line in out.decode(errors="replace").splitlines() if line.strip()]
+        report: dict[str, Any] = {"file": self.args.record, "exit_code": code}
+        if lines:
+            try:
+                found = json.loads(lines[-1])
+            except ValueError:
+                found = {}
+            for name in ("messages", "payload_mb", "file_mb", "dropped", "queue_max", "error"):
+                if name in found:
+                    report[name] = found[name]
+        self.recording = report
 
     async def _workspace_in_use(self, node: Node) -> dict[str, Any] | None:
         """The workspace the services answer with (source: sim, cell, aruco, web, file)."""
@@ -223,6 +320,7 @@ class UpRun:
             "pose": self.pose.summary(),
             "tasks": self.tasks.summary(),
             "seconds": round(time.monotonic() - self.started, 2),
+            **({"record": self.recording} if self.recording is not None else {}),
         }
 
     @staticmethod
@@ -247,6 +345,13 @@ class UpRun:
 
 
 def run_up(settings: Settings, args: argparse.Namespace) -> int:
+    if args.record is not None:
+        if missing_view("deixis up --record"):
+            return 2
+        wrong = bad_arguments(Path(args.record), [])
+        if wrong is not None:
+            print(f"deixis up: --record: {wrong}", file=sys.stderr)
+            return 2
     return asyncio.run(UpRun(settings, args).run())
 
 
@@ -254,6 +359,12 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=positive, default=None, help="stop after this long")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     p.add_argument("--quiet", action="store_true", help="no periodic progress lines")
+    p.add_argument(
+        "--record",
+        metavar="FILE.mcap",
+        default=None,
+        help="record every key of the cell to FILE.mcap meanwhile (as deixis record)",
+    )
 
 
 run = run_up

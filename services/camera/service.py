@@ -39,6 +39,12 @@ def make_source(settings: Settings) -> FrameSource:
             rs.reconnect_initial_s,
             rs.reconnect_max_s,
         )
+    if cam.source == "mcap":
+        from services.camera.sources.mcap import McapSource
+
+        if not cam.mcap.path:
+            raise ServiceFatal("camera.source = mcap needs camera.mcap.path (a deixis recording)")
+        return McapSource(cam.mcap.path, cam.id, cam.mcap.realtime, cam.mcap.loop)
     from services.camera.sources.playback import PlaybackSource
 
     if not cam.playback.path:

@@ -7,9 +7,12 @@ its summary and indexes by `close()`; a file whose writer died keeps every compl
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 from typing import BinaryIO, Literal
 
+import mcap.writer
+import zstandard
 from mcap.writer import CompressionType, Writer
 
 from services.mcaplog.layout import (
@@ -30,6 +33,29 @@ COMPRESSIONS: dict[str, CompressionType] = {
 #: Bytes of messages per chunk before it is compressed and written (one frame is ~1.5 MB).
 CHUNK_SIZE = 4 * 1024 * 1024
 LIBRARY = "deixis"
+#: zstd level of the chunks. mcap 1.6's Writer calls zstandard's module-level `compress` (level
+#: 3): 49 MB/s on this machine's RGB-D frames, ratio 0.60, when 30 fps of 640x480 colour and
+#: depth are 46 MB/s. Level 1 compresses them at ~180 MB/s, ratio 0.70.
+ZSTD_LEVEL = 1
+
+
+class _ZstdAtLevel:
+    """What mcap.writer needs of the `zstandard` module (its `compress`), at ZSTD_LEVEL; one
+    compressor per thread (a ZstdCompressor is not thread-safe)."""
+
+    def __init__(self, level: int) -> None:
+        self.level = level
+        self._local = threading.local()
+
+    def compress(self, data: bytes) -> bytes:
+        compressor = getattr(self._local, "compressor", None)
+        if compressor is None:
+            compressor = self._local.compressor = zstandard.ZstdCompressor(level=self.level)
+        return compressor.compress(data)  # type: ignore[no-any-return]
+
+
+# The Writer looks the module up at each chunk; nothing else in deixis writes MCAP with it.
+mcap.writer.zstandard = _ZstdAtLevel(ZSTD_LEVEL)  # type: ignore[attr-defined,assignment]
 
 
 class McapLogWriter:
