@@ -48,10 +48,10 @@ class _ZstdAtLevel:
         self._local = threading.local()
 
     def compress(self, data: bytes) -> bytes:
-        compressor = getattr(self._local, "compressor", None)
+        compressor: zstandard.ZstdCompressor | None = getattr(self._local, "compressor", None)
         if compressor is None:
             compressor = self._local.compressor = zstandard.ZstdCompressor(level=self.level)
-        return compressor.compress(data)  # type: ignore[no-any-return]
+        return compressor.compress(data)
 
 
 # The Writer looks the module up at each chunk; nothing else in deixis writes MCAP with it.

@@ -139,3 +139,46 @@ def test_record_then_replay_gives_the_same_samples_in_order_on_time(
         sub.undeclare()  # type: ignore[no-untyped-call]
     finally:
         session.close()  # type: ignore[no-untyped-call]
+
+
+@pytest.mark.parametrize("damage", ["truncated", "corrupt"])
+def test_a_damaged_recording_replays_up_to_the_bad_record_then_says_where(
+    net: Net, hub: object, tmp_path: Path, damage: str
+) -> None:
+    from services.mcaplog.reader import RecordingError, read_samples
+    from services.mcaplog.writer import McapLogWriter
+
+    full = tmp_path / "full.mcap"
+    rng = random.Random(3)
+    with McapLogWriter(full) as writer:
+        for i in range(40):
+            writer.write(f"{PREFIX}/big", "zenoh/bytes", rng.randbytes(300_000), 1_000_000 * i)
+    data = bytearray(full.read_bytes())
+    bad = tmp_path / f"{damage}.mcap"
+    if damage == "truncated":
+        bad.write_bytes(bytes(data[: len(data) // 2]))
+    else:
+        data[len(data) // 2] ^= 0xFF
+        bad.write_bytes(bytes(data))
+    readable = 0
+    with pytest.raises(RecordingError) as caught:
+        for _ in read_samples(bad):
+            readable += 1
+    assert 0 < readable < 40
+
+    session = _client(net)
+    got: list[bytes] = []
+    try:
+        sub = session.declare_subscriber(f"{PREFIX}/**", lambda s: got.append(s.payload.to_bytes()))
+        time.sleep(0.3)
+        replay = run_deixis("replay", str(bad), "--speed", "max", env=net.env)
+        time.sleep(0.3)
+        sub.undeclare()  # type: ignore[no-untyped-call]
+    finally:
+        session.close()  # type: ignore[no-untyped-call]
+    assert replay.returncode == 1, replay.stderr
+    assert "Traceback" not in replay.stderr
+    said = replay.stderr.strip().splitlines()[-1]
+    assert str(bad) in said and f"at byte {caught.value.offset}" in said, said
+    assert f"the {readable} samples before it were replayed" in said, said
+    assert len(got) == readable
