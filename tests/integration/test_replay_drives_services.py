@@ -12,7 +12,6 @@ from typing import Any
 
 import pytest
 
-from cli.record_cmd import READY_TEXT
 from schemas.codec import decode
 from schemas.pointer import PointedPoint
 from services.mcaplog.reader import read_samples
@@ -107,6 +106,8 @@ def test_a_replayed_demo_drives_fresh_services_to_the_same_selections(tmp_path: 
             if a.point is None or b.point is None:
                 same += a.point is None and b.point is None
                 continue
-            dist = max(abs(x - y) for x, y in zip(a.point.as_tuple(), b.point.as_tuple()))
+            dist = max(
+                abs(x - y) for x, y in zip(a.point.as_tuple(), b.point.as_tuple(), strict=True)
+            )
             same += dist < 1e-3
         assert same >= 0.9 * len(common), (key, same, len(common))
