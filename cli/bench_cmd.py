@@ -1,4 +1,5 @@
-"""`deixis bench [all|pipeline|pose]`: the live pipeline measured (lab code, the `lab` extra)."""
+"""`deixis bench [all|pipeline|pose|record]`: the live pipeline measured (lab code, the `lab`
+extra; `record` also needs the `view` extra)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import argparse
 
 from cli.args import add_settings_args, count, count_or_zero, positive
 from cli.lab_extra import missing_lab
+from cli.view_extra import missing_view
 from settings import Settings
 
 SETTINGS_ON_SUBCOMMANDS = True
@@ -69,11 +71,28 @@ def register(p: argparse.ArgumentParser) -> None:
     b.add_argument("--seconds", type=positive, default=10.0, help="end-to-end run length")
     b.add_argument("--frames", type=count, default=200, help="in-process inference runs")
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
+    b = bench.add_parser("record", help="record the demo at 30 fps (colour + depth): any drops?")
+    add_settings_args(b)
+    b.add_argument("--seconds", type=positive, default=20.0, help="recorded window (default 20)")
+    b.add_argument(
+        "--pose-backend",
+        default=None,
+        help="pose backend in the pipeline (default the cell's: blazepose in the demo cell)",
+    )
+    b.add_argument("--out", metavar="FILE.mcap", default=None, help="keep the recording here")
+    b.set_defaults(modes=None)
+    b.add_argument("--json", action="store_true", help="print the report as one JSON line")
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:
     if missing_lab("deixis bench"):
         return 2
+    if args.bench == "record":
+        if missing_view("deixis bench record"):
+            return 2
+        from lab.bench.record import run_record_bench
+
+        return run_record_bench(settings, args)
     from lab.bench.live import run_bench
 
     return run_bench(settings, args)

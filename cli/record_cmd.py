@@ -17,10 +17,9 @@ from cli.args import positive
 from cli.echo import check_keyexpr
 from cli.view_extra import missing_view
 from schemas.jsonview import dumps
+from services.recorder.child import READY_TEXT
 from settings import Settings
 
-#: The line `deixis up --record` waits for: the subscriptions are declared.
-READY_TEXT = "deixis record: recording"
 MB = 1e6
 
 

@@ -23,7 +23,7 @@ import numpy as np
 import zenoh
 
 from cli.args import positive
-from cli.record_cmd import READY_TEXT, bad_arguments
+from cli.record_cmd import bad_arguments
 from cli.task_judge import TaskJudge, watch_tasks
 from cli.truth_errors import TruthErrors
 from cli.view_extra import missing_view
@@ -35,6 +35,7 @@ from schemas.pose import People2D
 from schemas.sim import SimTruth
 from schemas.workspace import Workspace
 from services.launch import LocalCell, die_with_parent
+from services.recorder.child import READY_TEXT, record_command
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
 from settings import Settings
@@ -174,13 +175,9 @@ class UpRun:
     async def _start_recorder(self) -> bool:
         """`deixis record FILE` as a child process (its own GIL and writer thread), started and
         subscribed before the services so it sees their first samples."""
-        cmd = [sys.executable, "-m", "cli.main", "record", self.args.record, "--json", "--quiet"]
-        if self.args.cell:
-            cmd += ["--cell", self.args.cell]
-        for item in self.args.overrides:
-            cmd += ["--set", item]
-        if self.args.log_level:
-            cmd += ["--log-level", self.args.log_level]
+        cmd = record_command(
+            self.args.record, self.args.cell, self.args.overrides, self.args.log_level
+        )
         self.recorder = await asyncio.create_subprocess_exec(
             *cmd,
             stdout=asyncio.subprocess.PIPE,

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from cli.record_cmd import READY_TEXT
+from services.recorder.child import READY_TEXT
 from schemas.codec import encode
 from schemas.interaction import Say, Transcript
 from tests.helpers.net import Net
