@@ -19,7 +19,7 @@ from cli.view_extra import missing_view
 from settings import Settings
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
-#: After the session links, time for the routers to learn of this publisher's subscribers.
+#: After the publishers are declared, time for the routers to match them with subscribers.
 SETTLE_S = 0.3
 
 
@@ -64,10 +64,12 @@ async def _replay(settings: Settings, args: argparse.Namespace, path: Path) -> i
         loop.add_signal_handler(sig, stop.set)
     if not await wait_linked(node.session):
         print(f"deixis replay: {unreachable(settings.zenoh)}", file=sys.stderr)
-    await asyncio.sleep(SETTLE_S)
     options = ReplayOptions(
         speed=args.speed, keys=tuple(args.keys), loop=args.loop, restamp=args.restamp
     )
+    replayer = Replayer(node, path, options)
+    await asyncio.to_thread(replayer.prepare)
+    await asyncio.sleep(SETTLE_S)
     pace = "as fast as possible" if args.speed is None else f"at {args.speed:g}x"
     print(
         f"deixis replay: {path} {pace}"
@@ -77,7 +79,6 @@ async def _replay(settings: Settings, args: argparse.Namespace, path: Path) -> i
         file=sys.stderr,
         flush=True,
     )
-    replayer = Replayer(node, path, options)
     report = await asyncio.to_thread(replayer.run, stop)
     await node.close()
     print(

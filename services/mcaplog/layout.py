@@ -49,6 +49,12 @@ def channel_spec(key: str, encoding: str) -> ChannelSpec:
     return ChannelSpec(key, mime or UNSPECIFIED, None, encoding)
 
 
+def load_schemas() -> None:
+    """Render the JSON Schemas now (pydantic takes ~0.1 s, holding the GIL): a recorder does it
+    before it subscribes, or the first samples' receive times wait for it."""
+    _schemas()
+
+
 def schema_text(name: str) -> bytes:
     """The JSON Schema of message `name`, as `deixis schema` writes it."""
     return _schemas()[f"{name}.json"].encode("utf-8")

@@ -134,3 +134,18 @@ def _reason(exc: BaseException) -> str:
         return f"zlib: {exc}"
     text = " ".join(str(exc).split())
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def recorded_keys(path: str | Path) -> list[str] | None:
+    """The keys of a finished recording, from its summary (no message is read); None when the
+    file has no readable summary (a recorder that died, a truncated copy)."""
+    from mcap.reader import make_reader
+
+    try:
+        with Path(path).open("rb") as f:
+            summary = make_reader(f).get_summary()
+    except Exception:  # a damaged end: the caller reads the data section instead
+        return None
+    if summary is None:
+        return None
+    return sorted({c.topic for c in summary.channels.values()})

@@ -20,6 +20,7 @@ from services.mcaplog.layout import (
     SCHEMA_ENCODING,
     ZENOH_ENCODING,
     channel_spec,
+    load_schemas,
     schema_text,
     stamp_of,
 )
@@ -63,6 +64,7 @@ class McapLogWriter:
 
     def __init__(self, path: str | Path, compression: Compression = "zstd") -> None:
         self.path = Path(path)
+        load_schemas()
         self._file: BinaryIO = self.path.open("wb")
         self._writer = Writer(
             self._file, chunk_size=CHUNK_SIZE, compression=COMPRESSIONS[compression]

@@ -20,7 +20,7 @@ import zenoh
 from schemas.base import Message
 from schemas.codec import DecodeError, decode, parse_encoding
 from schemas.registry import BY_NAME
-from services.mcaplog.reader import RecordedSample, RecordingError, read_samples
+from services.mcaplog.reader import RecordedSample, RecordingError, read_samples, recorded_keys
 from services.recorder.record import is_latest_value_key
 from services.recorder.restamp import restamp
 from services.runtime.node import Node, Publisher, QueryError, QueryHandler, QueryIn
@@ -57,6 +57,16 @@ class Replayer:
         self._wanted: dict[str, bool] = {}
         self._publishers: dict[str, Publisher] = {}
         self._latest: dict[str, tuple[bytes, str]] = {}
+
+    def prepare(self) -> int:
+        """Declare the publishers (and queryables) of the recording's keys before the first
+        sample is due, so no sample waits for a declaration; returns how many (0 when the file
+        has no summary: they are then declared at each key's first sample)."""
+        found = recorded_keys(self.path) or []
+        for key in found:
+            if self._wants(key):
+                self._publisher(key)
+        return len(self._publishers)
 
     def run(self, stop: threading.Event) -> ReplayReport:
         """Replay until the end (of the last pass) or `stop`; a bad file ends it with `error`."""
@@ -114,16 +124,20 @@ class Replayer:
         payload = sample.payload
         if offset_s:
             payload = restamp(payload, sample.encoding, offset_s)
-        pub = self._publishers.get(sample.key)
-        if pub is None:
-            pub = self.node.publisher(sample.key, block=self.options.speed is None)
-            self._publishers[sample.key] = pub
-            if is_latest_value_key(sample.key):
-                self.node.queryable(sample.key, self._answerer(sample.key))
+        pub = self._publisher(sample.key)
         if is_latest_value_key(sample.key):
             self._latest[sample.key] = (payload, sample.encoding)
         pub.put_raw(payload, sample.encoding)
         self.report.published += 1
+
+    def _publisher(self, key: str) -> Publisher:
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self.node.publisher(key, block=self.options.speed is None)
+            self._publishers[key] = pub
+            if is_latest_value_key(key):
+                self.node.queryable(key, self._answerer(key))
+        return pub
 
     def _answerer(self, key: str) -> QueryHandler:
         async def answer(query: QueryIn) -> Message | None:

@@ -14,15 +14,19 @@ import numpy as np
 import pytest
 import zenoh
 
-from services.recorder.child import READY_TEXT
 from schemas.codec import encode
 from schemas.interaction import Say, Transcript
+from services.recorder.child import READY_TEXT
 from tests.helpers.net import Net
 from tests.helpers.processes import run_deixis, start_deixis, stop_deixis
 
 pytestmark = pytest.mark.integration
 
 PREFIX = "deixis/demo/rt"
+#: The first samples of a fresh link (the large ones most) are slower while its TCP window
+#: grows, live and replayed alike: these warm the links up and are left out of the timing
+#: figures (not of the equality checks).
+WARMUP_SIZES = (100, 200_000, 100, 200_000, 5000, 200_000, 100, 200_000, 5000, 200_000)
 
 
 def _client(net: Net) -> zenoh.Session:
@@ -53,9 +57,12 @@ def _wait_ready(proc: subprocess.Popen[str], timeout: float = 20.0) -> list[str]
 
 
 def _samples() -> list[tuple[str, str, bytes]]:
-    """A mix of keys and encodings: deixis messages, a JPEG-like put, a plain put, a big blob."""
+    """Warm-up puts, then a mix of keys and encodings: deixis messages, a JPEG-like put, a
+    plain put, a big blob."""
     rng = random.Random(5)
-    out: list[tuple[str, str, bytes]] = []
+    out: list[tuple[str, str, bytes]] = [
+        (f"{PREFIX}/warmup", "zenoh/bytes", rng.randbytes(size)) for size in WARMUP_SIZES
+    ]
     for i in range(120):
         kind = i % 4
         if kind == 0:
@@ -121,13 +128,16 @@ def test_record_then_replay_gives_the_same_samples_in_order_on_time(
         log_s = np.array([r.log_time_ns for r in recorded], dtype=np.int64)
         recorded_offsets = (log_s - log_s[0]) / 1e9
         replayed_offsets = np.array([g[3] for g in got]) - got[0][3]
-        delta_ms = np.abs(replayed_offsets - recorded_offsets) * 1000.0
+        # Each sample's timing error against the schedule, up to one constant (the transport's
+        # latency, and which of the two clocks' zero the first sample happened to set).
+        error = (replayed_offsets - recorded_offsets)[len(WARMUP_SIZES) :]
+        delta_ms = np.abs(error - np.median(error)) * 1000.0
         # The schedule is absolute: errors do not add up over the ~2.5 s, and a late sample
         # does not delay the next. Median and p95 are the claim; the max only catches a
-        # runaway (one stall of a loaded 2-core box may cost a few ms).
+        # runaway (one stall of a loaded 2-core box may cost ten ms or more).
         assert np.median(delta_ms) <= 2.0, delta_ms
         assert np.percentile(delta_ms, 95) <= 5.0, delta_ms
-        assert delta_ms.max() <= 50.0, delta_ms
+        assert delta_ms.max() <= 25.0, delta_ms
 
         got.clear()
         fast = run_deixis(
