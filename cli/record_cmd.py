@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import signal
+import statistics
 import sys
 from pathlib import Path
 from typing import Any
@@ -104,6 +105,7 @@ async def _record(settings: Settings, args: argparse.Namespace, path: Path) -> i
         "dropped": done.dropped,
         "queue_max": done.queue_max,
         "queue_max_mb": round(done.queue_max_bytes / MB, 3),
+        "write_lag_ms": _quantiles(recorder.lag_ms),
         "keys": dict(sorted(recorder.per_key.items())),
         "error": recorder.error,
     }
@@ -119,6 +121,17 @@ async def _record(settings: Settings, args: argparse.Namespace, path: Path) -> i
     if args.json:
         print(dumps(summary), flush=True)
     return 1 if recorder.error is not None else 0
+
+
+def _quantiles(values: list[float]) -> dict[str, float | None]:
+    """Median and p99 (None without values)."""
+    if not values:
+        return {"median": None, "p99": None}
+    ordered = sorted(values)
+    return {
+        "median": round(statistics.median(ordered), 3),
+        "p99": round(ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))], 3),
+    }
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:

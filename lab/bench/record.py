@@ -5,8 +5,9 @@ first frame arrived and a warm-up passed, `deixis record` runs as its own proces
 `deixis up --record`) for the measured seconds. Reported: messages and MB/s written, the
 recorder's own drops (its queue full), frames missing by seq in the file net of the frames the
 camera itself skipped (its `skipped` metric over the same window: a camera behind the wall
-clock skips seqs rather than slow the simulated world), the writer queue's depth at most, and
-the frame rate the file holds. Figures are printed, never asserted.
+clock skips seqs rather than slow the simulated world), the writer queue's depth at most and
+each sample's lag from receive to written (median, p99), and the frame rate the file holds.
+Figures are printed, never asserted.
 """
 
 from __future__ import annotations
@@ -162,6 +163,7 @@ async def _record_bench(args: argparse.Namespace, path: Path) -> dict[str, Any]:
             "dropped": summary["dropped"],
             "queue_max": summary["queue_max"],
             "queue_max_mb": summary["queue_max_mb"],
+            "write_lag_ms": summary["write_lag_ms"],
             "finish_s": round(finished_s - args.seconds, 2),
         },
         "frames": {
@@ -189,7 +191,9 @@ def human(report: dict[str, Any]) -> str:
             f"{r['file_mb']:.1f} MB on disk, finished {r['finish_s']:.2f} s after the window",
             f"  dropped         {report['dropped_samples']} (recorder {r['dropped']}, "
             f"frames missing by seq {f['missing_by_seq']})",
-            f"  writer queue    at most {r['queue_max']} samples ({r['queue_max_mb']:.1f} MB)",
+            f"  writer queue    at most {r['queue_max']} samples ({r['queue_max_mb']:.1f} MB); "
+            f"receive -> written median {r['write_lag_ms']['median']} ms, "
+            f"p99 {r['write_lag_ms']['p99']} ms",
             f"  frames          {f['recorded']} recorded ({f['fps_recorded']:.1f} fps), "
             f"seq span {f['seq_span']}, camera skipped {f['camera_skipped']}",
             f"  machine         {report['machine']['cpus']} cpus, load "

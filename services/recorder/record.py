@@ -29,6 +29,8 @@ log = logging.getLogger(__name__)
 
 #: Bytes of samples waiting for the writer before new ones are dropped (~10 s of 30 fps RGB-D).
 QUEUE_BYTES = 512 * 1024 * 1024
+#: Write lags kept for the summary (about an hour of a cell's samples at 30 fps).
+LAG_SAMPLES = 1_000_000
 #: How long the start-up queries for latest values wait for answers.
 QUERY_TIMEOUT_S = 1.0
 
@@ -124,6 +126,8 @@ class Recorder:
         self.compression: Compression = compression
         self.per_key: Counter[str] = Counter()
         self.error: str | None = None
+        #: Per written sample: receive to written (in the open chunk), ms; the first LAG_SAMPLES.
+        self.lag_ms: list[float] = []
         self._queue = _Queue(queue_bytes)
         self._writer: McapLogWriter | None = None
         self._thread: threading.Thread | None = None
@@ -174,6 +178,8 @@ class Recorder:
                 self._queue.dropped += 1
                 continue
             self.per_key[key] += 1
+            if len(self.lag_ms) < LAG_SAMPLES:
+                self.lag_ms.append((time.time_ns() - log_ns) / 1e6)
             self._written = writer.messages
             self._payload = writer.payload_bytes
             self._file_bytes = writer.bytes_written()

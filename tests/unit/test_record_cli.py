@@ -77,3 +77,29 @@ def test_export_refuses_an_existing_output(
     recording: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     _fails(["export", str(recording), "--rosbag2", str(tmp_path)], capsys, "already exists")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["record", "x.mcap"],
+        ["replay", "x.mcap"],
+        ["export", "x.mcap", "--rosbag2", "out"],
+        ["up", "--record", "x.mcap"],
+        ["bench", "record"],
+    ],
+    ids=lambda a: " ".join(a[:2]),
+)
+def test_without_the_view_extra_each_says_how_to_install_it(
+    argv: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        "cli.view_extra.importlib.util.find_spec",
+        lambda name, *a: None if name == "mcap" else real(name, *a),
+    )
+    assert _main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pip install 'deixis[view]'" in err and "mcap" in err
