@@ -27,6 +27,9 @@ from services.runtime.node import Node, Publisher, QueryError, QueryHandler, Que
 
 log = logging.getLogger(__name__)
 
+#: The shortest pass of a looping replay (paced): one sample on repeat, ten times a second.
+MIN_PASS_S = 0.1
+
 
 @dataclass(frozen=True, slots=True)
 class ReplayOptions:
@@ -84,7 +87,8 @@ class Replayer:
     def _one_pass(self, stop: threading.Event) -> None:
         speed = self.options.speed
         start_mono = 0.0
-        first_log = None
+        first_log: int | None = None
+        last_log = 0
         offset_s = 0.0
         for sample in read_samples(self.path):
             if stop.is_set():
@@ -92,6 +96,7 @@ class Replayer:
             if not self._wants(sample.key):
                 self.report.skipped += 1
                 continue
+            last_log = sample.log_time_ns
             if first_log is None:
                 first_log = sample.log_time_ns
                 start_mono = time.monotonic()
@@ -104,6 +109,10 @@ class Replayer:
                 late_ms = (time.monotonic() - due) * 1000.0
                 self.report.late_max_ms = max(self.report.late_max_ms, late_ms)
             self._publish(sample, offset_s)
+        if speed is not None and first_log is not None and self.options.loop:
+            # A pass lasts at least MIN_PASS_S: a recording of one instant must not spin.
+            span_s = max((last_log - first_log) / 1e9, MIN_PASS_S) / speed
+            stop.wait(max(0.0, start_mono + span_s - time.monotonic()))
 
     def _wants(self, key: str) -> bool:
         known = self._wanted.get(key)

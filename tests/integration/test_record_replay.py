@@ -192,3 +192,50 @@ def test_a_damaged_recording_replays_up_to_the_bad_record_then_says_where(
     assert str(bad) in said and f"at byte {caught.value.offset}" in said, said
     assert f"the {readable} samples before it were replayed" in said, said
     assert len(got) == readable
+
+
+def test_the_latest_values_are_asked_at_start_and_answered_during_replay(
+    net: Net, hub: object, tmp_path: Path
+) -> None:
+    """A recording started on a running cell asks the workspace owner (a calibrator, the
+    camera's table) for it; replay answers a pointer's query for it from the recording."""
+    from schemas.examples import example_messages
+    from schemas.workspace import Workspace
+
+    table = next(m for m in example_messages() if isinstance(m, Workspace))
+    payload, enc = encode(table)
+    session = _client(net)
+    try:
+        owner = session.declare_queryable(
+            "deixis/demo/workspace",
+            lambda q: q.reply(q.key_expr, payload, encoding=zenoh.Encoding(enc)),
+        )
+        time.sleep(0.3)
+        path = tmp_path / "late.mcap"
+        recorder = start_deixis("record", str(path), "--json", "--quiet", env=net.env)
+        _wait_ready(recorder)
+        pub = session.declare_publisher("deixis/demo/rt/tick")
+        for i in range(20):  # 2 s of something else
+            pub.put(bytes([i]))
+            time.sleep(0.1)
+        code, _, _ = stop_deixis(recorder)
+        assert code == 0
+        owner.undeclare()  # type: ignore[no-untyped-call]
+        from services.mcaplog.reader import read_samples
+
+        recorded = [(s.key, s.encoding, s.payload) for s in read_samples(path)]
+        assert ("deixis/demo/workspace", enc, payload) in recorded
+
+        replay = start_deixis("replay", str(path), env=net.env)
+        try:
+            answers: list[bytes] = []
+            deadline = time.monotonic() + 10
+            while not answers and time.monotonic() < deadline:
+                replies = session.get("deixis/demo/workspace", timeout=0.5)
+                answers = [r.ok.payload.to_bytes() for r in replies if r.ok is not None]
+        finally:
+            code, _, err = stop_deixis(replay)
+        assert code == 0, err
+        assert answers == [payload]
+    finally:
+        session.close()  # type: ignore[no-untyped-call]

@@ -20,9 +20,11 @@ from tests.helpers.processes import last_json_line, run_deixis, start_deixis, st
 
 pytestmark = pytest.mark.integration
 
+#: Two picks, then plain gestures until the run ends: no task is cut off by the end of the run.
 STEPS = (
     'sim.script.steps=[{target="bolt_b1", say="pick", expect="bolt_b1"},'
-    ' {target="bolt_s2", say="pick the small bolt", expect="bolt_s2"}]'
+    ' {target="bolt_s2", say="pick the small bolt", expect="bolt_s2"},'
+    ' {target="T1"}, {target="T2"}, {target="T3"}, {target="T4"}]'
 )
 #: The live run's inputs of the pointer, snap and orchestrator (and the truth `up` judges by).
 INPUTS = (
@@ -61,6 +63,7 @@ def test_a_replayed_demo_drives_fresh_services_to_the_same_selections(tmp_path: 
     live_summary = last_json_line(result.stdout)
     assert live_summary["record"]["dropped"] == 0, live_summary["record"]
     live_selections = _selections(live_summary)
+    assert [s[0] for s in live_selections] == ["pick", "pick"], live_summary["tasks"]
     assert any(s[1] == "SUCCEEDED" for s in live_selections), live_summary["tasks"]
 
     replayed = tmp_path / "replayed.mcap"
