@@ -1,5 +1,5 @@
-"""`deixis bench [all|pipeline|pose|record]`: the live pipeline measured (lab code, the `lab`
-extra; `record` also needs the `view` extra)."""
+"""`deixis bench [all|pipeline|pose|ros2|view|record]`: the live pipeline measured (lab code,
+the `lab` extra; `view` and `record` also need the `view` extra)."""
 
 from __future__ import annotations
 
@@ -66,10 +66,23 @@ def register(p: argparse.ArgumentParser) -> None:
     add_bench_args(b, seconds=60.0, everything=True)
     b = bench.add_parser("pipeline", help="frame -> pointed point latency through real processes")
     add_bench_args(b, seconds=20.0, everything=False)
+    b = bench.add_parser(
+        "view", help="what deixis view with one viewer adds to frame -> pointed point latency"
+    )
+    add_bench_args(b, seconds=20.0, everything=False)
+    b.add_argument(
+        "--rounds", type=count, default=2, help="windows without, then with the view (default 2)"
+    )
     b = bench.add_parser("pose", help="pose inference and frame -> People2D latency, 640x480")
     add_settings_args(b)
     b.add_argument("--seconds", type=positive, default=10.0, help="end-to-end run length")
     b.add_argument("--frames", type=count, default=200, help="in-process inference runs")
+    b.add_argument("--json", action="store_true", help="print the report as one JSON line")
+    b = bench.add_parser(
+        "ros2", help="what the ROS 2 node adds: PointedPoint -> PointStamped at a subscriber"
+    )
+    add_settings_args(b)
+    b.add_argument("--seconds", type=positive, default=10.0, help="measured window (default 10)")
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
     b = bench.add_parser("record", help="record the demo at 30 fps (colour + depth): any drops?")
     add_settings_args(b)
@@ -87,6 +100,16 @@ def register(p: argparse.ArgumentParser) -> None:
 def run(settings: Settings, args: argparse.Namespace) -> int:
     if missing_lab("deixis bench"):
         return 2
+    if args.bench == "ros2":
+        from cli.ros2_extra import missing_ros2
+
+        if missing_ros2("deixis bench ros2"):
+            return 2
+        from lab.bench.ros2 import run_bench_ros2
+
+        return run_bench_ros2(settings, args)
+    if args.bench == "view":
+        return _bench_view(args)
     if args.bench == "record":
         if missing_view("deixis bench record"):
             return 2
@@ -96,3 +119,29 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
     from lab.bench.live import run_bench
 
     return run_bench(settings, args)
+
+
+def _bench_view(args: argparse.Namespace) -> int:
+    """`deixis bench view`: the view extra too (the lab extra, with `websockets` for its one
+    Foxglove client, was checked for every bench)."""
+    import sys
+
+    if missing_view("deixis bench view"):
+        return 2
+    import asyncio
+
+    from lab.bench.live import BenchFailed
+    from lab.view.bench import bench_view, human
+    from schemas.jsonview import dumps
+
+    try:
+        report = asyncio.run(bench_view(args))
+    except BenchFailed as exc:
+        print(f"deixis bench view: {exc}", file=sys.stderr)
+        return 1
+    print(dumps(report) if args.json else human(report), flush=True)
+    failed = {n: c for n, c in report["exit_codes"].items() if c != 0}
+    if failed:
+        print(f"deixis bench view: services exited uncleanly: {failed}", file=sys.stderr)
+        return 1
+    return 0

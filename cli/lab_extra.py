@@ -10,7 +10,7 @@ import importlib.util
 import sys
 
 #: The import names of the `[lab]` extra in pyproject.toml (a test keeps the two equal).
-LAB_PACKAGES = ("aiohttp", "matplotlib", "psutil")
+LAB_PACKAGES = ("aiohttp", "matplotlib", "psutil", "websockets")
 HINT = "pip install 'deixis[lab]'"
 
 

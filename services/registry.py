@@ -14,6 +14,8 @@ SERVICES: dict[str, str] = {
     "pointer": "services.pointer.service",
     "snap": "services.snap.service",
     "orchestrator": "services.orchestrator.service",
+    "ros2": "services.ros2.service",
+    "view": "services.view.service",
 }
 
 

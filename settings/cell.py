@@ -12,8 +12,11 @@ from settings.log import LogSettings
 from settings.orchestrator import OrchestratorSettings
 from settings.pointer import PointerSettings
 from settings.pose import PoseSettings
+from settings.robot import RobotSettings
+from settings.ros2 import Ros2Settings
 from settings.sim import SimConfig
 from settings.snap import SnapSettings
+from settings.view import ViewSettings
 from settings.workspace import WorkspaceSettings
 from settings.zenoh import ZenohSettings
 
@@ -29,10 +32,13 @@ class Settings(Section):
     pose: PoseSettings = Field(default_factory=PoseSettings)
     pointer: PointerSettings = Field(default_factory=PointerSettings)
     workspace: WorkspaceSettings = Field(default_factory=WorkspaceSettings)
+    robot: RobotSettings = Field(default_factory=RobotSettings)
     calibrate: CalibrateSettings = Field(default_factory=CalibrateSettings)
     sim: SimConfig = Field(default_factory=SimConfig)
     snap: SnapSettings = Field(default_factory=SnapSettings)
     orchestrator: OrchestratorSettings = Field(default_factory=OrchestratorSettings)
+    ros2: Ros2Settings = Field(default_factory=Ros2Settings)
+    view: ViewSettings = Field(default_factory=ViewSettings)
     status_interval_s: float = Field(default=1.0, gt=0)
 
     @field_validator("cell")

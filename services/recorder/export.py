@@ -5,7 +5,8 @@ names do not allow as `_`):
 
 - PointedPoint keys (`pointer/{cam}/{hand}`, and each mode's `.../{mode}`): the valid points as
   `geometry_msgs/msg/PointStamped`, `point` (camera frame, frame_id `camera:{cam}`) on the key's
-  topic and `point_workplane` (frame_id `workplane`) on `{topic}/workplane`; header stamp = the
+  topic, `point_workplane` (frame_id `workplane`) on `{topic}/workplane` and, once a robot frame
+  is known, `point_robot` (frame_id `robot_base`) on `{topic}/robot`; header stamp = the
   point's `stamp`. Invalid points (no hit) have no point and are skipped (counted).
 - Frame keys (`camera/{cam}/frame`): colour on `{topic}/color` as `sensor_msgs/msg/Image`
   (rgb8, bgr8, mono8 as they are; JPEG decoded to rgb8 with OpenCV), aligned depth on
@@ -69,12 +70,14 @@ def point_stamped(store: Any, point: Point3, stamp: float) -> Any:
 
 
 def points_of(store: Any, msg: PointedPoint) -> list[tuple[str, Any]]:
-    """(topic suffix, PointStamped) for a valid point: camera frame, then workplane."""
+    """(topic suffix, PointStamped) for a valid point: camera frame, workplane, robot base."""
     if not msg.valid or msg.point is None:
         return []
     out = [("", point_stamped(store, msg.point, msg.stamp))]
     if msg.point_workplane is not None:
         out.append(("/workplane", point_stamped(store, msg.point_workplane, msg.stamp)))
+    if msg.point_robot is not None:
+        out.append(("/robot", point_stamped(store, msg.point_robot, msg.stamp)))
     return out
 
 

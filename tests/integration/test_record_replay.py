@@ -45,10 +45,13 @@ def _wait_ready(proc: subprocess.Popen[str], timeout: float = 20.0) -> list[str]
 
     def pump() -> None:
         assert proc.stderr is not None
-        for line in proc.stderr:
-            seen.append(line)
-            if line.startswith(READY_TEXT):
-                ready.set()
+        try:
+            for line in proc.stderr:
+                seen.append(line)
+                if line.startswith(READY_TEXT):
+                    ready.set()
+        except ValueError:  # closed by stop_deixis' communicate: the recorder has stopped
+            pass
         ready.set()
 
     threading.Thread(target=pump, daemon=True).start()

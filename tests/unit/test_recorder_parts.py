@@ -137,7 +137,13 @@ def test_export_writes_points_and_images_that_read_back_equal(tmp_path: Path) ->
     point = next(m for m in example_messages() if isinstance(m, PointedPoint))
     assert point.valid and point.point is not None and point.point_workplane is not None
     invalid = point.model_copy(
-        update={"valid": False, "point": None, "point_workplane": None, "reason": "no hit"}
+        update={
+            "valid": False,
+            "point": None,
+            "point_workplane": None,
+            "point_robot": None,
+            "reason": "no hit",
+        }
     )
     frames = [_frame("rgb8"), _frame("jpeg")]
     rec = tmp_path / "r.mcap"
@@ -155,15 +161,16 @@ def test_export_writes_points_and_images_that_read_back_equal(tmp_path: Path) ->
     assert "storage_identifier: mcap" in (tmp_path / "bag" / "metadata.yaml").read_text()
     got: dict[str, list[Any]] = {}
     with Reader(tmp_path / "bag") as bag:
-        assert bag.message_count == 6
+        assert bag.message_count == 7
         for conn, stamp, raw in bag.messages():
             got.setdefault(conn.topic, []).append(
                 (conn.msgtype, stamp, store.deserialize_cdr(raw, conn.msgtype))
             )
     ((ptype, pstamp, cam),) = got["/deixis/demo/pointer/cam0/right"]
     ((_, _, wp),) = got["/deixis/demo/pointer/cam0/right/workplane"]
+    ((_, _, rb),) = got["/deixis/demo/pointer/cam0/right/robot"]
     assert ptype == "geometry_msgs/msg/PointStamped" and pstamp == 1_000
-    for ros, mine in ((cam, point.point), (wp, point.point_workplane)):
+    for ros, mine in ((cam, point.point), (wp, point.point_workplane), (rb, point.point_robot)):
         assert isinstance(mine, Point3)
         assert ros.header.frame_id == mine.frame
         assert (ros.point.x, ros.point.y, ros.point.z) == (mine.x, mine.y, mine.z)
