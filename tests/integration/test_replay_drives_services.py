@@ -12,6 +12,7 @@ from typing import Any
 
 import pytest
 
+from schemas.base import Point3
 from schemas.codec import decode
 from schemas.pointer import PointedPoint
 from services.mcaplog.reader import read_samples
@@ -56,7 +57,7 @@ def test_a_replayed_demo_drives_fresh_services_to_the_same_selections(tmp_path: 
     live = tmp_path / "live.mcap"
     net = Net(free_port())
     result = run_deixis(
-        "up", "--seconds", "16", "--json", "--record", str(live), "--set", STEPS,
+        "up", "--seconds", "22", "--json", "--record", str(live), "--set", STEPS,
         env=net.env, timeout=150,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]
@@ -91,26 +92,31 @@ def test_a_replayed_demo_drives_fresh_services_to_the_same_selections(tmp_path: 
     summary = json.loads(out.strip().splitlines()[-1])
     assert _selections(summary) == live_selections
 
-    # Pointed points: the same frames give the same points. Frames are matched by seq; the
-    # replayed pointer saw every frame from the first, the live one from when it was ready, so
-    # the first smoothing windows may differ, and a frame either pointer dropped under load
-    # changes the windows around it: at least 90 % of the common frames must agree to 1 mm.
+    # Pointed points. Frames are matched by seq (replay keeps the recorded frames' seq). A
+    # pointer under load drops stale frames (latest-only), the live one and the replayed one
+    # not the same: each frame's own hit (`raw_point`) must be the same wherever both computed
+    # it, and the smoothed point wherever both saw the whole smoothing window (the last
+    # `pointer.window` frames), to 1 micrometre.
     live_points, replay_points = _points(live), _points(replayed)
     assert set(live_points) == set(replay_points)
     for key, mine in live_points.items():
         theirs = replay_points[key]
         common = sorted(set(mine) & set(theirs))
-        assert len(common) >= 0.8 * len(mine), (key, len(common), len(mine))
-        same = 0
-        for seq in common:
-            a, b = mine[seq], theirs[seq]
-            if a.valid != b.valid:
-                continue
-            if a.point is None or b.point is None:
-                same += a.point is None and b.point is None
-                continue
-            dist = max(
-                abs(x - y) for x, y in zip(a.point.as_tuple(), b.point.as_tuple(), strict=True)
-            )
-            same += dist < 1e-3
-        assert same >= 0.9 * len(common), (key, same, len(common))
+        assert len(common) >= 0.5 * len(mine), (key, len(common), len(mine))
+        raw = [(mine[q].raw_point, theirs[q].raw_point) for q in common]
+        assert _same_share(raw) >= 0.98, key
+        whole = [q for q in common if all(p in mine and p in theirs for p in range(q - 4, q + 1))]
+        assert len(whole) >= 0.3 * len(common), (key, len(whole), len(common))
+        smoothed = [(mine[q].point, theirs[q].point) for q in whole]
+        assert _same_share(smoothed) >= 0.95, key
+
+
+def _same_share(pairs: list[tuple[Point3 | None, Point3 | None]]) -> float:
+    """The share of pairs that are both None or the same point to 1 micrometre."""
+    same = 0
+    for a, b in pairs:
+        if a is None or b is None:
+            same += a is None and b is None
+        else:
+            same += max(abs(x - y) for x, y in zip(a.as_tuple(), b.as_tuple(), strict=True)) < 1e-6
+    return same / len(pairs) if pairs else 1.0
