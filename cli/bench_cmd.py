@@ -1,4 +1,5 @@
-"""`deixis bench [all|pipeline|pose|ros2]`: the live pipeline measured (lab code, the `lab` extra)."""
+"""`deixis bench [all|pipeline|pose|ros2|view|record]`: the live pipeline measured (lab code,
+the `lab` extra; `view` and `record` also need the `view` extra)."""
 
 from __future__ import annotations
 
@@ -83,6 +84,17 @@ def register(p: argparse.ArgumentParser) -> None:
     add_settings_args(b)
     b.add_argument("--seconds", type=positive, default=10.0, help="measured window (default 10)")
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
+    b = bench.add_parser("record", help="record the demo at 30 fps (colour + depth): any drops?")
+    add_settings_args(b)
+    b.add_argument("--seconds", type=positive, default=20.0, help="recorded window (default 20)")
+    b.add_argument(
+        "--pose-backend",
+        default=None,
+        help="pose backend in the pipeline (default the cell's: blazepose in the demo cell)",
+    )
+    b.add_argument("--out", metavar="FILE.mcap", default=None, help="keep the recording here")
+    b.set_defaults(modes=None)
+    b.add_argument("--json", action="store_true", help="print the report as one JSON line")
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:
@@ -98,6 +110,12 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
         return run_bench_ros2(settings, args)
     if args.bench == "view":
         return _bench_view(args)
+    if args.bench == "record":
+        if missing_view("deixis bench record"):
+            return 2
+        from lab.bench.record import run_record_bench
+
+        return run_record_bench(settings, args)
     from lab.bench.live import run_bench
 
     return run_bench(settings, args)
