@@ -126,7 +126,8 @@ def draw(got: dict[str, Any], out: Path) -> None:
     frames = got["frames"]
     convert = _to_workplane(frames["tf"].transforms[0])
     fig = plt.figure(figsize=(15, 6.2), facecolor="#20242a")
-    ax = fig.add_subplot(1, 2, 1, projection="3d", facecolor="#20242a")
+    # The 3D scene takes the left 62 %, beyond mplot3d's own margins; the images stack right.
+    ax = fig.add_axes((-0.02, 0.02, 0.66, 0.96), projection="3d", facecolor="#20242a")
     for e in got["scene"].entities:
         for line in e.lines:
             pts = convert(e.frame_id, np.array([[p.x, p.y, p.z] for p in line.points]))
@@ -172,19 +173,18 @@ def draw(got: dict[str, Any], out: Path) -> None:
             ax.text(p[0], p[1], p[2], text.text, color=_rgba(text.color), fontsize=7)
     ax.set_xlim(-0.3, 1.1)
     ax.set_ylim(-0.3, 1.5)
-    ax.set_zlim(0.0, 1.6)
-    ax.set_box_aspect((1.4, 1.8, 1.6))
+    ax.set_zlim(-0.15, 1.45)
+    ax.set_box_aspect((1.4, 1.8, 1.6), zoom=1.15)
     ax.view_init(elev=28, azim=-115)
     ax.set_axis_off()
-    ax.set_title("/scene in the workplane frame (via /tf)", color="white", fontsize=10)
+    fig.text(0.02, 0.95, "/scene in the workplane frame (via /tf)", color="white", fontsize=11)
     for k, name in enumerate(("color", "projection")):
         img = frames.get(name)
-        sub = fig.add_subplot(2, 4, 3 + k * 4 if k == 0 else 7)
+        sub = fig.add_axes((0.655, 0.515 - k * 0.49, 0.335, 0.435))
         sub.set_axis_off()
         if img is not None:
             sub.imshow(plt.imread(io.BytesIO(img.data), format="jpeg"))
         sub.set_title(topics("cam0")[name], color="white", fontsize=9)
-    fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110, facecolor=fig.get_facecolor())
     plt.close(fig)
