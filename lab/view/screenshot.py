@@ -127,7 +127,8 @@ def draw(got: dict[str, Any], out: Path) -> None:
     convert = _to_workplane(frames["tf"].transforms[0])
     fig = plt.figure(figsize=(15, 6.2), facecolor="#20242a")
     # The 3D scene takes the left 62 %, beyond mplot3d's own margins; the images stack right.
-    ax = fig.add_axes((-0.02, 0.02, 0.66, 0.96), projection="3d", facecolor="#20242a")
+    # mpl_toolkits is untyped: the 3D axes are Any to mypy.
+    ax: Any = fig.add_axes((-0.02, 0.02, 0.66, 0.96), projection="3d", facecolor="#20242a")
     for e in got["scene"].entities:
         for line in e.lines:
             pts = convert(e.frame_id, np.array([[p.x, p.y, p.z] for p in line.points]))
