@@ -59,6 +59,7 @@ COMMANDS: tuple[Command, ...] = (
         "a Zenoh router for PCs without zenohd (Python session)",
         log_level="WARNING",
     ),
+    Command("certs", "cli.certs_cmd", "make the cell CA and mutual-TLS certificates"),
     Command(
         "install-units",
         "cli.units",

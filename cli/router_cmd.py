@@ -21,7 +21,7 @@ import sys
 import zenoh
 
 from services.runtime.notify import Notifier
-from services.runtime.session import listen_failure, zenoh_reason
+from services.runtime.session import apply_tls, listen_failure, zenoh_reason
 from settings import Settings, SettingsError
 from settings.zenoh import ZenohSettings
 
@@ -36,7 +36,8 @@ def router_config(
     cfg: list[str],
     zenoh_settings: ZenohSettings | None = None,
 ) -> zenoh.Config:
-    """The router's config: the file (or the cell's hub, or defaults), then --listen, then --cfg."""
+    """The router's config: the file (or the cell's hub, or defaults), then `zenoh.tls_*`, then
+    --listen, then --cfg."""
     if config_file:
         try:
             conf = zenoh.Config.from_file(config_file)
@@ -51,6 +52,8 @@ def router_config(
         conf.insert_json5("scouting/multicast/enabled", json.dumps(scouting))
         listen = listen or ([zs.hub] if "hub" in zs.model_fields_set else [DEFAULT_LISTEN])
     conf.insert_json5("mode", '"router"')
+    if zenoh_settings is not None:
+        apply_tls(conf, zenoh_settings)  # the router's own certificate, from zenoh.tls_*
     if listen:
         try:
             conf.insert_json5("listen/endpoints", json.dumps(listen))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from settings.base import Section
 
@@ -31,3 +31,26 @@ class ZenohSettings(Section):
         default=0.5, gt=0, description="first wait after the router could not be reached"
     )
     retry_max_s: float = Field(default=8.0, gt=0, description="longest wait between attempts")
+    tls_root_ca: str | None = Field(
+        default=None,
+        description="PEM file of the cell CA(s) that signed the peers' certificates (mutual TLS)",
+    )
+    tls_certificate: str | None = Field(
+        default=None, description="this process's PEM certificate (`deixis certs`), CN = its name"
+    )
+    tls_private_key: str | None = Field(default=None, description="its PEM private key")
+
+    @model_validator(mode="after")
+    def _tls_complete(self) -> ZenohSettings:
+        given = [self.tls_root_ca, self.tls_certificate, self.tls_private_key]
+        if any(given) and not all(given):
+            raise ValueError(
+                "mutual TLS needs all three of zenoh.tls_root_ca, zenoh.tls_certificate and "
+                "zenoh.tls_private_key (`deixis certs --out DIR` makes them)"
+            )
+        return self
+
+    @property
+    def tls(self) -> bool:
+        """Whether this process authenticates with a certificate (mutual TLS)."""
+        return self.tls_certificate is not None

@@ -58,7 +58,9 @@ def build_config(
             conf = zenoh.Config.from_file(str(path))
         except Exception as exc:
             raise SettingsError(f"Zenoh config file {path} is invalid: {exc}") from exc
-        # A config file is the whole truth about endpoints unless settings say otherwise.
+        # A config file is the whole truth about endpoints; only a certificate comes on top
+        # (one client config for the PC, one certificate per service).
+        apply_tls(conf, settings)
         return conf
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(settings.mode))
@@ -77,7 +79,30 @@ def build_config(
             "connect/exit_on_failure", json.dumps({"peer": False, "client": False, "router": False})
         )
     conf.insert_json5("transport/shared_memory/enabled", json.dumps(settings.shared_memory))
+    apply_tls(conf, settings)
     return conf
+
+
+def apply_tls(conf: zenoh.Config, settings: ZenohSettings) -> None:
+    """Mutual TLS from the `zenoh.tls_*` settings: the CA bundle to check peers against, and this
+    process's certificate on both sides of a link (it presents it when connecting to a router,
+    and when it listens on a `tls/` endpoint itself). No-op without them."""
+    if not settings.tls:
+        return
+    files = {
+        "zenoh.tls_root_ca": settings.tls_root_ca,
+        "zenoh.tls_certificate": settings.tls_certificate,
+        "zenoh.tls_private_key": settings.tls_private_key,
+    }
+    for field, name in files.items():
+        if name is None or not Path(name).is_file():
+            raise SettingsError(f"{field}: {name} does not exist (`deixis certs --out DIR`)")
+    tls = "transport/link/tls/"
+    conf.insert_json5(tls + "root_ca_certificate", json.dumps(settings.tls_root_ca))
+    conf.insert_json5(tls + "enable_mtls", "true")
+    for side in ("connect", "listen"):
+        conf.insert_json5(f"{tls}{side}_certificate", json.dumps(settings.tls_certificate))
+        conf.insert_json5(f"{tls}{side}_private_key", json.dumps(settings.tls_private_key))
 
 
 class RouterUnreachable(ConnectionError):

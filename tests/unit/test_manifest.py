@@ -188,7 +188,7 @@ def test_every_acl_user_has_credentials_and_a_client_config() -> None:
     configs = {
         json.loads(zenoh.Config.from_file(str(p)).get_json("transport/auth/usrpwd/user"))
         for p in files.ACL_DIR.glob("*.json5")
-        if p.name != files.ACL_NAME
+        if p.name not in files.ACL_NAMES and not p.name.endswith("-tls.json5")
     }
     assert {m.acl_user for m in ALL} <= users & configs
 
