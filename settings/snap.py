@@ -229,6 +229,14 @@ class SnapSettings(PluginSection):
     min_confidence: float = Field(default=0.5, ge=0, le=1)
     transcript_history_s: float = Field(default=15.0, gt=0)
     point_history_s: float = Field(default=5.0, gt=0)
+    clock_skew_warn_s: float = Field(
+        default=0.020,
+        gt=0,
+        description="warn when a peer's clock is this far off ours (from its status stamps)",
+    )
+    clock_window_s: float = Field(
+        default=30.0, gt=0, description="status stamps a peer's clock offset is measured over"
+    )
     feedback_interval_s: float = Field(default=0.5, gt=0)
     keep_results_s: float = Field(default=60.0, ge=0)
 

@@ -16,17 +16,21 @@ class PointHistory:
         self.keep_s = keep_s
         self._hands: dict[str, deque[PointSample]] = {}
 
-    def add(self, msg: PointedPoint) -> bool:
-        """Keep a valid point that has workplane coordinates; False when there is none."""
+    def add(self, msg: PointedPoint, stamp: float | None = None) -> bool:
+        """Keep a valid point that has workplane coordinates; False when there is none.
+
+        `stamp`: its frame's time on this host's clock (services.runtime.clock), when the
+        message's own `frame_stamp` comes from another PC's clock."""
         if not msg.valid or msg.point_workplane is None:
             return False
+        at = msg.frame_stamp if stamp is None else stamp
         p = msg.point_workplane
         ring = self._hands.setdefault(msg.hand, deque())
-        if ring and msg.frame_stamp < ring[-1].stamp:
+        if ring and at < ring[-1].stamp:
             return False  # out of order: the window must be in time order
         c = msg.covariance
         cov = None if c is None else (c.xx, c.xy, c.yy)
-        ring.append(PointSample(msg.frame_stamp, p.x, p.y, p.z, cov, msg.bias_sigma_m))
+        ring.append(PointSample(at, p.x, p.y, p.z, cov, msg.bias_sigma_m))
         while ring and ring[-1].stamp - ring[0].stamp > self.keep_s:
             ring.popleft()
         return True

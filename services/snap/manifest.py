@@ -5,6 +5,7 @@ from __future__ import annotations
 from schemas.action import SelectionFeedback, SelectionGoal, SelectionResult
 from schemas.interaction import Detections, Transcript
 from schemas.pointer import PointedPoint
+from schemas.status import ServiceStatus
 from services.runtime.manifest import KeyUse, Manifest, Policy, action_server, announced
 
 SELECTION = (SelectionGoal, SelectionFeedback, SelectionResult)
@@ -32,6 +33,14 @@ MANIFEST = Manifest(
         ),
         KeyUse("subscribe", "deixis/{cell}/detections", Detections, Policy.FIFO, 64),
         KeyUse("subscribe", "deixis/{cell}/speech/transcript", Transcript, Policy.FIFO, 64),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/status/*",
+            ServiceStatus,
+            Policy.FIFO,
+            64,
+            note="every service's clock offset (stamps from other PCs read in ours) and keys",
+        ),
         *action_server("deixis/{cell}/snap/{strategy}", *SELECTION, when="no snap.variant"),
         *action_server("deixis/{cell}/snap/{variant}/{strategy}", *SELECTION, when="snap.variant"),
         *announced(),

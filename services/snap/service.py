@@ -15,9 +15,11 @@ from schemas.action import SelectionFeedback, SelectionGoal, SelectionResult
 from schemas.base import Hand
 from schemas.interaction import Detections, Transcript
 from schemas.pointer import PointedPoint
+from schemas.status import ServiceStatus
 from services.runtime.actions import ActionServer, GoalAborted, ServerGoal
 from services.runtime.actions.server import Handler
 from services.runtime.bridge import Policy
+from services.runtime.clock import PeerClocks
 from services.runtime.node import Node
 from services.snap.base import Evidence, Failed, Selected, Strategy, TargetObject, Waiting
 from services.snap.detections import DetectionStore
@@ -70,6 +72,7 @@ class World:
             for o in snap.static_objects
         ]
         self.changes = Changes()
+        self.clocks = PeerClocks(window_s=snap.clock_window_s, warn_s=snap.clock_skew_warn_s)
 
     def objects(self, now: float) -> tuple[list[TargetObject], str]:
         if self.snap.objects == "static":
@@ -125,16 +128,30 @@ def make_handler(
     return handle
 
 
+def _local_stamp(node: Node, world: World, key: str, stamp: float, received: float) -> float | None:
+    """A stamp from another PC on this host's clock; None (dropped, counted, logged) when it is
+    still in the future: a PC whose clock runs ahead must not make old evidence look fresh."""
+    local = world.clocks.local_stamp(key, stamp, received)
+    if local is None:
+        node.counters.dropped["future_stamp"] += 1
+        log.debug("%s: stamp %.3f s in the future, dropped", key, stamp - received)
+    return local
+
+
 async def _points(node: Node, world: World, key: str) -> None:
     async for item in node.subscribe(key, PointedPoint, Policy.FIFO, maxsize=512):
-        if world.points.add(item.msg):
+        stamp = _local_stamp(node, world, item.key, item.msg.frame_stamp, item.received)
+        if stamp is not None and world.points.add(item.msg, stamp):
             world.changes.notify()
 
 
 async def _detections(node: Node, world: World) -> None:
     key = keys.detections(node.cell)
     async for item in node.subscribe(key, Detections, Policy.FIFO, maxsize=64):
-        for problem in world.detections.add(item.msg):
+        stamp = _local_stamp(node, world, item.key, item.msg.stamp, item.received)
+        if stamp is None:
+            continue
+        for problem in world.detections.add(item.msg.model_copy(update={"stamp": stamp})):
             node.reject_kind(item.key, "wrong_frame", problem)
         world.changes.notify()
 
@@ -146,8 +163,22 @@ async def _transcripts(node: Node, world: World) -> None:
         if reason is not None:
             node.counters.dropped[f"transcript_{reason}"] += 1
             continue
-        world.transcripts.add(item.msg)
+        stamp = _local_stamp(node, world, item.key, item.msg.stamp, item.received)
+        if stamp is None:
+            continue
+        world.transcripts.add(item.msg.model_copy(update={"stamp": stamp}))
         world.changes.notify()
+
+
+async def _clocks(node: Node, world: World) -> None:
+    """Every service's status: its PC's clock offset, and which keys it publishes."""
+    async for item in node.subscribe(keys.status_all(node.cell), ServiceStatus, Policy.FIFO, 64):
+        st = item.msg
+        notice = world.clocks.observe(st.instance, st.stamp, item.received, list(st.published))
+        if notice is not None:
+            say = log.warning if notice.skewed else log.info
+            say("%s", notice.text(world.clocks.warn_s))
+        node.metrics["peer_clock_offset_ms"] = world.clocks.largest_offset() * 1000.0
 
 
 def _point_key(s: Settings, hand: Hand) -> str:
@@ -179,6 +210,7 @@ async def main(node: Node) -> None:
     ]
     tasks += [asyncio.create_task(_detections(node, world))]
     tasks += [asyncio.create_task(_transcripts(node, world))]
+    tasks += [asyncio.create_task(_clocks(node, world))]
     where = f" as variant {s.snap.variant!r}" if s.snap.variant else ""
     log.info("snap: serving %s%s", ", ".join(s.snap.strategies), where)
     try:
