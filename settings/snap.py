@@ -235,7 +235,7 @@ class SnapSettings(PluginSection):
         description="warn when a peer's clock is this far off ours (from its status stamps)",
     )
     clock_window_s: float = Field(
-        default=30.0, gt=0, description="status stamps a peer's clock offset is measured over"
+        default=10.0, gt=0, description="status stamps a peer's clock offset is measured over"
     )
     feedback_interval_s: float = Field(default=0.5, gt=0)
     keep_results_s: float = Field(default=60.0, ge=0)

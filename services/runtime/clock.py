@@ -48,7 +48,7 @@ class Notice:
 class PeerClocks:
     """Clock offsets per instance, and the publisher of each data key (from `published`)."""
 
-    def __init__(self, *, window_s: float = 30.0, warn_s: float = 0.020) -> None:
+    def __init__(self, *, window_s: float = 10.0, warn_s: float = 0.020) -> None:
         self.window_s = window_s
         self.warn_s = warn_s
         self._peers: dict[str, _Peer] = {}

@@ -105,6 +105,17 @@ def apply_tls(conf: zenoh.Config, settings: ZenohSettings) -> None:
         conf.insert_json5(f"{tls}{side}_private_key", json.dumps(settings.tls_private_key))
 
 
+def tls_hint(endpoints: list[str]) -> str:
+    """What to check when a `tls/` router did not answer: a TLS router that refuses our
+    certificate (or whose certificate we refuse) looks the same from here as no router."""
+    if not any(e.startswith("tls/") for e in endpoints):
+        return ""
+    return (
+        " (over tls/ a refused certificate looks the same: check zenoh.tls_* and that both "
+        "certificates are of the CA in the other's trust file)"
+    )
+
+
 class RouterUnreachable(ConnectionError):
     """None of the configured endpoints answered (a client without its router): worth retrying."""
 
@@ -164,9 +175,11 @@ def open_session(
     except Exception as exc:
         # Zenoh says "Unable to connect to any of [...]" when no endpoint answered.
         kind = RouterUnreachable if "connect" in str(exc).lower() else ConnectionError
+        endpoints = connect_endpoints(settings)
+        hint = tls_hint(endpoints) if kind is RouterUnreachable else ""
         raise kind(
             f"cannot open a Zenoh session (mode {settings.mode}, connect "
-            f"{connect_endpoints(settings)}, listen {settings.listen}): {zenoh_reason(exc)}"
+            f"{endpoints}, listen {settings.listen}): {zenoh_reason(exc)}{hint}"
         ) from exc
     log.debug("zenoh session %s open (mode %s)", session.info.zid(), settings.mode)
     return session
@@ -219,7 +232,8 @@ async def open_session_retrying(
                 f"cannot reach Zenoh router {endpoints} (attempt {attempt}); "
                 f"retrying in {delay:.1f} s"
             )
-            reason = str(exc.__cause__ or exc).split(" at /")[0]  # drop Zenoh's source path
+            reason = str(exc.__cause__ or exc).split(" at /")[0].rstrip()  # no Rust source path
+            reason += tls_hint(connect_endpoints(settings))
             log.warning("%s: %s", text, reason)
             if report is not None:
                 report(text, delay)

@@ -17,7 +17,7 @@ import pytest
 import zenoh
 
 from schemas import keys
-from services.runtime.session import build_config
+from services.runtime.session import RouterUnreachable, build_config, open_session
 from settings.zenoh import ZenohSettings
 from tests.helpers.net import free_port
 from tests.helpers.paths import ROOT
@@ -119,7 +119,17 @@ def test_a_cell_certificate_links_and_only_the_orchestrator_commands_the_robot(
 ) -> None:
     command_key = keys.robot_command("demo")
     pointer_key = keys.pointer_hand("demo", "cam0", "right")
-    robot = client(tls_router, cell_certs, "ros2")  # the robot side: a cell service's certificate
+    # The robot side, a cell service's certificate, from the cell's settings alone (no file).
+    robot = open_session(
+        ZenohSettings(
+            mode="client",
+            connect=[tls_router],
+            listen=[],
+            tls_root_ca=str(cell_certs / "trust.pem"),
+            tls_certificate=str(cell_certs / "ros2.pem"),
+            tls_private_key=str(cell_certs / "ros2.key"),
+        )
+    )
     pointer = client(tls_router, cell_certs, "pointer")
     orchestrator = client(tls_router, cell_certs, "orchestrator")
     sessions = (robot, pointer, orchestrator)
@@ -186,6 +196,18 @@ def test_no_certificate_or_another_cas_cannot_link(
             linked = intruder.info.routers_zid()
             intruder.close()  # type: ignore[no-untyped-call]
             pytest.fail(f"{what}: the session opened (routers {linked})")
+        # A service's session from the cell's settings alone (no config file): it is told that
+        # the router may have refused its certificate, and which settings to check.
+        zs = ZenohSettings(
+            mode="client",
+            connect=[tls_router],
+            listen=[],
+            tls_root_ca=str(cell_certs / "trust.pem"),
+            tls_certificate=str(other / "orchestrator.pem"),
+            tls_private_key=str(other / "orchestrator.key"),
+        )
+        with pytest.raises(RouterUnreachable, match=r"check zenoh\.tls_\*"):
+            open_session(zs)
         time.sleep(0.3)
         assert got == []
     finally:
