@@ -1,4 +1,4 @@
-"""`deixis bench [all|pipeline|pose|ros2]`: the live pipeline measured (lab code, the `lab` extra)."""
+"""`deixis bench [all|pipeline|pose|ros2|tls]`: the live pipeline measured (lab code, the `lab` extra)."""
 
 from __future__ import annotations
 
@@ -83,6 +83,13 @@ def register(p: argparse.ArgumentParser) -> None:
     add_settings_args(b)
     b.add_argument("--seconds", type=positive, default=10.0, help="measured window (default 10)")
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
+    b = bench.add_parser(
+        "tls", help="mutual TLS against TCP: round trips through a router, session open"
+    )
+    add_settings_args(b)
+    b.add_argument("--rounds", type=count, default=300, help="round trips per case (default 300)")
+    b.add_argument("--opens", type=count, default=30, help="session opens per case (default 30)")
+    b.add_argument("--json", action="store_true", help="print the report as one JSON line")
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:
@@ -98,6 +105,8 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
         return run_bench_ros2(settings, args)
     if args.bench == "view":
         return _bench_view(args)
+    if args.bench == "tls":
+        return _bench_tls(settings, args)
     from lab.bench.live import run_bench
 
     return run_bench(settings, args)
@@ -127,3 +136,28 @@ def _bench_view(args: argparse.Namespace) -> int:
         print(f"deixis bench view: services exited uncleanly: {failed}", file=sys.stderr)
         return 1
     return 0
+
+
+def _bench_tls(settings: Settings, args: argparse.Namespace) -> int:
+    """`deixis bench tls`: certificates from `deixis certs` (the certs extra) in a temporary
+    directory, then the bench (lab code, which cannot import the command's cert maker)."""
+    import tempfile
+    from pathlib import Path
+
+    from cli import certs_cmd
+
+    if certs_cmd.missing_certs():
+        return 2
+    from cli import certs
+    from lab.bench.tls import run_bench_tls
+
+    with tempfile.TemporaryDirectory(prefix="deixis-bench-tls-") as tmp:
+        out = Path(tmp)
+        ca = certs.make_ca(settings.cell, days=1)
+        certs.write_pair(out, "ca", ca)
+        (out / "trust.pem").write_bytes(ca.cert_pem)
+        router = certs.issue(ca, "router", server_names=["localhost", "127.0.0.1"], days=1)
+        certs.write_pair(out, "router", router)
+        for name in ("ping", "pong"):
+            certs.write_pair(out, name, certs.issue(ca, name, server_names=[], days=1))
+        return run_bench_tls(out, args)

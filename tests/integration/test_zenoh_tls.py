@@ -238,3 +238,21 @@ def test_a_ca_rotation_trusts_both_cas_during_the_overlap(tmp_path: Path) -> Non
         for session in sessions:
             session.close()  # type: ignore[no-untyped-call]
         stop(proc)
+
+
+def test_bench_tls_times_both_transports() -> None:
+    done = subprocess.run(
+        deixis_cmd("bench", "tls", "--rounds", "5", "--opens", "2", "--json"),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert set(report["rtt_ms"]) == {
+        f"{t}/{size}" for t in ("tcp", "tls") for size in ("point_300B", "frame_1.5MB")
+    }
+    for case in report["rtt_ms"].values():
+        assert case["n"] == 5 and case["lost"] == 0 and case["median"] > 0
+    assert all(report["open_ms"][t]["n"] == 2 for t in ("tcp", "tls"))
