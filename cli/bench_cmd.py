@@ -1,4 +1,5 @@
-"""`deixis bench [all|pipeline|pose|ros2|tls]`: the live pipeline measured (lab code, the `lab` extra)."""
+"""`deixis bench [all|pipeline|pose|ros2|view|record|tls]`: the live pipeline measured (lab
+code, the `lab` extra; `view` and `record` also need the `view` extra, `tls` the `certs` one)."""
 
 from __future__ import annotations
 
@@ -90,6 +91,17 @@ def register(p: argparse.ArgumentParser) -> None:
     b.add_argument("--rounds", type=count, default=300, help="round trips per case (default 300)")
     b.add_argument("--opens", type=count, default=30, help="session opens per case (default 30)")
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
+    b = bench.add_parser("record", help="record the demo at 30 fps (colour + depth): any drops?")
+    add_settings_args(b)
+    b.add_argument("--seconds", type=positive, default=20.0, help="recorded window (default 20)")
+    b.add_argument(
+        "--pose-backend",
+        default=None,
+        help="pose backend in the pipeline (default the cell's: blazepose in the demo cell)",
+    )
+    b.add_argument("--out", metavar="FILE.mcap", default=None, help="keep the recording here")
+    b.set_defaults(modes=None)
+    b.add_argument("--json", action="store_true", help="print the report as one JSON line")
 
 
 def run(settings: Settings, args: argparse.Namespace) -> int:
@@ -107,6 +119,12 @@ def run(settings: Settings, args: argparse.Namespace) -> int:
         return _bench_view(args)
     if args.bench == "tls":
         return _bench_tls(settings, args)
+    if args.bench == "record":
+        if missing_view("deixis bench record"):
+            return 2
+        from lab.bench.record import run_record_bench
+
+        return run_record_bench(settings, args)
     from lab.bench.live import run_bench
 
     return run_bench(settings, args)
