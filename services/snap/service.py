@@ -73,6 +73,7 @@ class World:
         ]
         self.changes = Changes()
         self.clocks = PeerClocks(window_s=snap.clock_window_s, warn_s=snap.clock_skew_warn_s)
+        self.future_keys: set[str] = set()  # keys whose future stamps were warned about
 
     def objects(self, now: float) -> tuple[list[TargetObject], str]:
         if self.snap.objects == "static":
@@ -134,7 +135,14 @@ def _local_stamp(node: Node, world: World, key: str, stamp: float, received: flo
     local = world.clocks.local_stamp(key, stamp, received)
     if local is None:
         node.counters.dropped["future_stamp"] += 1
-        log.debug("%s: stamp %.3f s in the future, dropped", key, stamp - received)
+        say = log.debug if key in world.future_keys else log.warning  # once per key, not 30/s
+        world.future_keys.add(key)
+        say(
+            "%s: stamp %.3f s in the future of its arrival, dropped (its PC's clock is ahead and "
+            "not measured yet, or jumped ahead)",
+            key,
+            stamp - received,
+        )
     return local
 
 

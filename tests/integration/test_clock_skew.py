@@ -127,6 +127,10 @@ def test_snap_measures_a_pc_clock_ahead_and_keeps_its_old_points_old(net: Net, h
     warned = re.search(r"clock of pointer is ([\d.]+) ms ahead of this host's", err)
     assert warned, err
     assert abs(float(warned.group(1)) - OFFSET_S * 1000.0) < 5.0, warned.group(0)
+    future = re.search(
+        re.escape(POINT_KEY) + r": stamp ([\d.]+) s in the future of its arrival", err
+    )
+    assert future and 0.9 <= float(future.group(1)) <= 1.0, err
     # Fresh points from the skewed PC are fresh; its 1 s old ones are 1 s old, not fresh.
     assert outcome["fresh"] and not any("no pointing" in t for t in outcome["fresh"]), outcome
     old = [
