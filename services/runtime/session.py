@@ -58,7 +58,9 @@ def build_config(
             conf = zenoh.Config.from_file(str(path))
         except Exception as exc:
             raise SettingsError(f"Zenoh config file {path} is invalid: {exc}") from exc
-        # A config file is the whole truth about endpoints unless settings say otherwise.
+        # A config file is the whole truth about endpoints; only a certificate comes on top
+        # (one client config for the PC, one certificate per service).
+        apply_tls(conf, settings)
         return conf
     conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(settings.mode))
@@ -77,7 +79,41 @@ def build_config(
             "connect/exit_on_failure", json.dumps({"peer": False, "client": False, "router": False})
         )
     conf.insert_json5("transport/shared_memory/enabled", json.dumps(settings.shared_memory))
+    apply_tls(conf, settings)
     return conf
+
+
+def apply_tls(conf: zenoh.Config, settings: ZenohSettings) -> None:
+    """Mutual TLS from the `zenoh.tls_*` settings: the CA bundle to check peers against, and this
+    process's certificate on both sides of a link (it presents it when connecting to a router,
+    and when it listens on a `tls/` endpoint itself). No-op without them."""
+    if not settings.tls:
+        return
+    files = {
+        "zenoh.tls_root_ca": settings.tls_root_ca,
+        "zenoh.tls_certificate": settings.tls_certificate,
+        "zenoh.tls_private_key": settings.tls_private_key,
+    }
+    for field, name in files.items():
+        if name is None or not Path(name).is_file():
+            raise SettingsError(f"{field}: {name} does not exist (`deixis certs --out DIR`)")
+    tls = "transport/link/tls/"
+    conf.insert_json5(tls + "root_ca_certificate", json.dumps(settings.tls_root_ca))
+    conf.insert_json5(tls + "enable_mtls", "true")
+    for side in ("connect", "listen"):
+        conf.insert_json5(f"{tls}{side}_certificate", json.dumps(settings.tls_certificate))
+        conf.insert_json5(f"{tls}{side}_private_key", json.dumps(settings.tls_private_key))
+
+
+def tls_hint(endpoints: list[str]) -> str:
+    """What to check when a `tls/` router did not answer: a TLS router that refuses our
+    certificate (or whose certificate we refuse) looks the same from here as no router."""
+    if not any(e.startswith("tls/") for e in endpoints):
+        return ""
+    return (
+        " (over tls/ a refused certificate looks the same: check zenoh.tls_* and that both "
+        "certificates are of the CA in the other's trust file)"
+    )
 
 
 class RouterUnreachable(ConnectionError):
@@ -139,9 +175,11 @@ def open_session(
     except Exception as exc:
         # Zenoh says "Unable to connect to any of [...]" when no endpoint answered.
         kind = RouterUnreachable if "connect" in str(exc).lower() else ConnectionError
+        endpoints = connect_endpoints(settings)
+        hint = tls_hint(endpoints) if kind is RouterUnreachable else ""
         raise kind(
             f"cannot open a Zenoh session (mode {settings.mode}, connect "
-            f"{connect_endpoints(settings)}, listen {settings.listen}): {zenoh_reason(exc)}"
+            f"{endpoints}, listen {settings.listen}): {zenoh_reason(exc)}{hint}"
         ) from exc
     log.debug("zenoh session %s open (mode %s)", session.info.zid(), settings.mode)
     return session
@@ -194,7 +232,8 @@ async def open_session_retrying(
                 f"cannot reach Zenoh router {endpoints} (attempt {attempt}); "
                 f"retrying in {delay:.1f} s"
             )
-            reason = str(exc.__cause__ or exc).split(" at /")[0]  # drop Zenoh's source path
+            reason = str(exc.__cause__ or exc).split(" at /")[0].rstrip()  # no Rust source path
+            reason += tls_hint(connect_endpoints(settings))
             log.warning("%s: %s", text, reason)
             if report is not None:
                 report(text, delay)
