@@ -24,3 +24,7 @@ class ServiceStatus(Message):
     published: dict[str, int] = Field(default_factory=dict)
     metrics: dict[str, Finite] = Field(default_factory=dict, description="fps, inference_ms, ...")
     detail: str = ""
+    stale: dict[str, float] = Field(
+        default_factory=dict,
+        description="required input key -> seconds since its last sample, while degraded",
+    )

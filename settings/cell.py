@@ -8,6 +8,7 @@ from schemas.keys import chunk
 from settings.base import Section
 from settings.calibrate import CalibrateSettings
 from settings.camera import CameraSettings
+from settings.health import HealthSettings
 from settings.log import LogSettings
 from settings.orchestrator import OrchestratorSettings
 from settings.pointer import PointerSettings
@@ -28,6 +29,7 @@ class Settings(Section):
     services: list[str] = Field(default_factory=lambda: ["camera", "pose", "pointer"])
     zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
     log: LogSettings = Field(default_factory=LogSettings)
+    health: HealthSettings = Field(default_factory=HealthSettings)
     camera: CameraSettings = Field(default_factory=CameraSettings)
     pose: PoseSettings = Field(default_factory=PoseSettings)
     pointer: PointerSettings = Field(default_factory=PointerSettings)

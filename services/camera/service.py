@@ -15,7 +15,6 @@ from services.camera.table import SourceTable
 from services.runtime.bridge import off_loop
 from services.runtime.images import depth_image, rgb_image
 from services.runtime.lifecycle import ServiceFatal
-from services.runtime.meters import RateMeter
 from services.runtime.node import Node, QueryIn
 from settings import Settings
 
@@ -109,7 +108,7 @@ async def main(node: Node) -> None:
         frame_pub.put_threadsafe(frame)
         return capture
 
-    rate = RateMeter()
+    rate = node.rate_meter("fps")
     skipped = 0
     start = time.monotonic()
     seq = 0
@@ -144,7 +143,7 @@ async def main(node: Node) -> None:
                 session.advance(seq / cam.fps)
             seq += 1
             rate.tick()
-            node.metrics.update(fps=rate.rate(), frames=seq, skipped=skipped)
+            node.metrics.update(frames=seq, skipped=skipped)
     finally:
         if table_task is not None:
             table_task.cancel()

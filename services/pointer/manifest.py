@@ -13,7 +13,14 @@ MANIFEST = Manifest(
     "pointer",
     "People2D and the exact frame they came from -> pointed points on the table",
     (
-        KeyUse("subscribe", "deixis/{cell}/pose/{cam}/people", People2D, Policy.LATEST, 1),
+        KeyUse(
+            "subscribe",
+            "deixis/{cell}/pose/{cam}/people",
+            People2D,
+            Policy.LATEST,
+            1,
+            stream=True,
+        ),
         KeyUse(
             "subscribe",
             "deixis/{cell}/camera/{cam}/frame",
@@ -21,6 +28,7 @@ MANIFEST = Manifest(
             Policy.FIFO,
             "pointer.frame_ring",
             note="every frame, decoded once into a ring; People2D paired by seq",
+            stream=True,
         ),
         KeyUse(
             "publish",

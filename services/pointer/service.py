@@ -26,7 +26,7 @@ from services.pointer.smoothing import MovingAverage, OneEuro, Passthrough, Poin
 from services.pointer.uncertainty import NoiseModel, hit_covariance, total_covariance
 from services.runtime.bridge import Policy
 from services.runtime.images import ImageError, color_array, depth_array, encode_jpeg
-from services.runtime.meters import RateMeter, Window
+from services.runtime.meters import Window
 from services.runtime.node import Node, Publisher
 from services.runtime.pairing import SeqRing
 from services.workspace.live import LiveWorkspace
@@ -387,7 +387,7 @@ async def main(node: Node) -> None:
     robot_task: asyncio.Task[None] | None = None
     confirm_task: asyncio.Task[None] | None = None
     work_ms = Window()
-    rate = RateMeter()
+    rate = node.rate_meter("fps")
     last_projection = 0.0
     period = 1.0 / s.pointer.projection_fps if s.pointer.projection_fps > 0 else None
     try:
@@ -431,7 +431,6 @@ async def main(node: Node) -> None:
             node.metrics.update(
                 pointer_ms_p50=work_ms.percentile(50),
                 pointer_ms_p99=work_ms.percentile(99),
-                fps=rate.rate(),
                 latency_ms=(time.time() - decoded.frame.stamp) * 1000.0,
             )
             now = time.monotonic()

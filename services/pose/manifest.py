@@ -18,6 +18,7 @@ MANIFEST = Manifest(
             Policy.LATEST,
             1,
             note="stale frames dropped and counted",
+            stream=True,
         ),
         KeyUse(
             "subscribe",

@@ -20,7 +20,7 @@ from services.pose.tracker import Tracker
 from services.runtime.bridge import Policy
 from services.runtime.images import ImageError, color_array
 from services.runtime.lifecycle import ServiceFatal
-from services.runtime.meters import RateMeter, Window
+from services.runtime.meters import Window
 from services.runtime.node import Node
 from services.runtime.pairing import SeqRing
 
@@ -47,7 +47,7 @@ async def main(node: Node) -> None:
     tasks = []
     if backend.needs_truth:
         tasks.append(asyncio.create_task(_collect_truth(node, cam, truths)))
-    fps = RateMeter()
+    fps = node.rate_meter("fps")
     inference = Window()
     processed = 0
     try:
@@ -98,7 +98,6 @@ async def main(node: Node) -> None:
             fps.tick()
             inference.add(ms)
             node.metrics.update(
-                fps=fps.rate(),
                 inference_ms_p50=inference.percentile(50),
                 inference_ms_p99=inference.percentile(99),
                 processed=processed,

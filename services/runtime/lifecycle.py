@@ -5,8 +5,12 @@ implicit at the first wait on a subscription), WATCHDOG=1 from a task on the eve
 stuck loop stops petting and gets restarted), STATUS= lines with the counters, STOPPING=1 on
 shutdown. Without `$NOTIFY_SOCKET` all of that is a no-op.
 
-Exit codes: 0 after a signal or a normal end, 2 for bad settings, 3 for missing hardware or an
-unusable input (`ServiceFatal`), 1 for a crash.
+Exit codes: 0 after a signal or a normal end, 2 for bad settings, 3 for missing hardware, an
+unusable input (`ServiceFatal`) or another instance of the same name in the cell
+(`services/runtime/unique.py`), 1 for a crash.
+
+Every status interval the node's required streams are checked: one silent too long makes the
+service `degraded` (key and age in ServiceStatus), and it is `running` again once samples flow.
 """
 
 from __future__ import annotations
@@ -15,11 +19,14 @@ import asyncio
 import logging
 import signal
 from collections.abc import Awaitable, Callable
+from typing import Any
 
 from services.runtime.manifest import Manifest
 from services.runtime.node import Node
 from services.runtime.notify import Notifier
 from services.runtime.session import connect_endpoints, is_linked, open_session_retrying
+from services.runtime.staleness import describe
+from services.runtime.unique import TwinWatch, duplicate_message, others_alive
 from settings import Settings, SettingsError
 
 log = logging.getLogger(__name__)
@@ -83,6 +90,17 @@ async def _serve(
     except Exception:
         session.close()  # type: ignore[no-untyped-call]
         raise
+    refuse = settings.health.duplicates == "refuse"
+    others = await others_alive(node)
+    if others:
+        text = duplicate_message(node.service, node.cell, node.instance, others)
+        if refuse:
+            log.error("%s", text)
+            await node.close()
+            return 3
+        log.warning("%s", text)
+    twins = TwinWatch(node, refuse)
+    twins.start()
     loop = asyncio.get_running_loop()
     code = 0
     status_task = loop.create_task(_report_forever(node, notifier))
@@ -90,8 +108,12 @@ async def _serve(
     body_task: asyncio.Task[None] = asyncio.ensure_future(body(node))
     stop_task = loop.create_task(stop.wait())
     try:
-        await asyncio.wait({body_task, stop_task}, return_when=asyncio.FIRST_COMPLETED)
-        if body_task.done() and not body_task.cancelled():
+        waits: set[asyncio.Future[Any]] = {body_task, stop_task, twins.conflict}
+        await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
+        if twins.conflict.done():
+            log.error("%s", twins.conflict.result())
+            code = 3
+        elif body_task.done() and not body_task.cancelled():
             failure = body_task.exception()
             if isinstance(failure, ServiceFatal):
                 log.error("%s", failure)
@@ -169,6 +191,7 @@ async def _report_forever(node: Node, notifier: Notifier) -> None:
                 log.warning("%s: %s", node.service, cut_off)
                 if not node.detail:
                     node.detail = cut_off
+        node.check_inputs()
         node.publish_status()
         notifier.status(status_line(node, cut_off))
         await asyncio.sleep(interval)
@@ -186,7 +209,7 @@ def status_line(node: Node, problem: str = "") -> str:
     fps = node.metrics.get("fps")
     if fps is not None:
         parts.append(f"{fps:.1f} fps")
-    detail = problem or node.detail
+    detail = "; ".join(d for d in (problem or node.detail, describe(node.stale)) if d)
     return ", ".join(parts) + (f"; {detail}" if detail else "")
 
 

@@ -87,6 +87,7 @@ class KeyUse:
     when: str = ""
     note: str = ""
     exclusive: bool = False
+    stream: bool = False
 
     def __post_init__(self) -> None:
         where = f"{self.role} {self.template}"
@@ -109,6 +110,8 @@ class KeyUse:
             raise ValueError(f"{where}: a FIFO queue needs its size")
         if self.exclusive and self.role != "publish":
             raise ValueError(f"{where}: only a publication can be exclusive")
+        if self.stream and self.role != "subscribe":
+            raise ValueError(f"{where}: only a subscription is a required stream")
 
     @property
     def key_expr(self) -> str:
@@ -178,6 +181,7 @@ class KeyUse:
             "when": self.when,
             "note": self.note,
             "exclusive": self.exclusive,
+            "stream": self.stream,
         }
 
 
@@ -264,6 +268,16 @@ def announced() -> tuple[KeyUse, ...]:
         ),
         KeyUse(
             "token", "deixis/{cell}/@alive/{service}/{instance}", note="one per running service"
+        ),
+        KeyUse(
+            "query_tokens",
+            "deixis/{cell}/@alive/{service}/*",
+            note="at start: another instance of this name is refused",
+        ),
+        KeyUse(
+            "watch_tokens",
+            "deixis/{cell}/@alive/{service}/*",
+            note="a twin that started at the same moment",
         ),
     )
 

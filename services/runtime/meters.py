@@ -19,11 +19,21 @@ class RateMeter:
         while self._times and t - self._times[0] > self._window:
             self._times.popleft()
 
-    def rate(self) -> float:
-        if len(self._times) < 2:
+    def rate(self, now: float | None = None) -> float:
+        """The rate over the window ending now: it falls to 0 when the events stop, instead of
+        holding the last value."""
+        t = time.monotonic() if now is None else now
+        while self._times and t - self._times[0] > self._window:
+            self._times.popleft()
+        n = len(self._times)
+        if n < 2:
             return 0.0
         span = self._times[-1] - self._times[0]
-        return (len(self._times) - 1) / span if span > 0 else 0.0
+        if span <= 0:
+            return 0.0
+        # Silent for longer than one interval: the gap counts, so the rate decays as it should.
+        span = max(span, t - self._times[0] - span / (n - 1))
+        return (n - 1) / span
 
 
 class Ewma:

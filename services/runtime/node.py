@@ -35,8 +35,10 @@ from services.runtime.bridge import (
 from services.runtime.counters import Counters
 from services.runtime.logs import RateLimitedLog
 from services.runtime.manifest import Declared, Manifest, Role
+from services.runtime.meters import RateMeter
 from services.runtime.session import open_session
 from services.runtime.shm import ShmWriter
+from services.runtime.staleness import Staleness, describe
 from settings import Settings
 
 M = TypeVar("M", bound=Message)
@@ -136,8 +138,15 @@ class Node:
         self.loop = asyncio.get_running_loop()
         self.counters = Counters()
         self.metrics: dict[str, float] = {}
+        #: Rates reported as metrics at each status, so they fall when the events stop.
+        self.rates: dict[str, RateMeter] = {}
         self.state = "starting"
         self.detail = ""
+        #: The manifest's required streams (`KeyUse.stream`) and the ones silent too long now.
+        self.inputs = Staleness(
+            settings.health.stale_after_s(settings.camera.fps), settings.health.stale_periods
+        )
+        self.stale: dict[str, float] = {}
         self.started = time.monotonic()
         self._bad_log = RateLimitedLog(
             logging.getLogger(service), settings.log.bad_input_interval_s
@@ -194,6 +203,22 @@ class Node:
     def drop(self, key: str, count: int = 1) -> None:
         self.counters.dropped[key] += count
 
+    def rate_meter(self, name: str) -> RateMeter:
+        """A rate reported as `metrics[name]`, computed at each status (0 once events stop)."""
+        return self.rates.setdefault(name, RateMeter())
+
+    def check_inputs(self, now: float | None = None) -> dict[str, float]:
+        """running <-> degraded as the required streams go silent and come back (logged once
+        each way); the stale ones go into the status."""
+        self.stale = self.inputs.stale(now)
+        if self.stale and self.state == "running":
+            self.state = "degraded"
+            log.warning("%s degraded: %s", self.service, describe(self.stale))
+        elif not self.stale and self.state == "degraded":
+            self.state = "running"
+            log.info("%s running again: its inputs flow", self.service)
+        return self.stale
+
     # --- declarations ---------------------------------------------------------------------------
 
     def note(
@@ -238,9 +263,13 @@ class Node:
     ) -> Subscription[M]:
         """Validated messages; bad ones are counted, logged and skipped as they arrive."""
         self.note("subscribe", key_expr, message=cls, policy=policy, queue=_size(policy, maxsize))
+        self._watch_stream(
+            Declared("subscribe", key_expr, cls.schema_name, policy, _size(policy, maxsize))
+        )
 
         def received(key: str) -> None:
             self.counters.received[key] += 1
+            self.inputs.seen(key_expr)
 
         def bad(key: str, err: DecodeError) -> None:
             self.counters.received[key] += 1
@@ -250,6 +279,14 @@ class Node:
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
         return Subscription(queue, lambda: self._undeclare(zsub), on_iterate=self.ready)
+
+    def _watch_stream(self, d: Declared) -> None:
+        """Watch a subscription for staleness when the manifest marks it a required stream."""
+        if self.manifest is None:
+            return
+        use = self.manifest.match(d, self.cell, self.settings)
+        if use is not None and use.stream:
+            self.inputs.watch(d.key)
 
     def subscribe_raw(
         self, key_expr: str, policy: Policy = Policy.FIFO, maxsize: int = 1024
@@ -419,6 +456,9 @@ class Node:
 
     def status(self) -> ServiceStatus:
         c = self.counters
+        for name, meter in self.rates.items():
+            self.metrics[name] = meter.rate()
+        detail = "; ".join(d for d in (describe(self.stale), self.detail) if d)
         return ServiceStatus(
             service=self.service,
             instance=self.instance,
@@ -431,7 +471,8 @@ class Node:
             dropped=dict(c.dropped),
             published=dict(c.published),
             metrics={k: float(v) for k, v in self.metrics.items()},
-            detail=self.detail,
+            detail=detail,
+            stale={k: round(v, 3) for k, v in self.stale.items()},
         )
 
     def publish_status(self) -> None:

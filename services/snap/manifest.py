@@ -22,6 +22,7 @@ MANIFEST = Manifest(
             512,
             when="no snap.pointer_mode",
             note="every point: stability needs consecutive ones",
+            stream=True,
         ),
         KeyUse(
             "subscribe",
@@ -30,6 +31,7 @@ MANIFEST = Manifest(
             Policy.FIFO,
             512,
             when="snap.pointer_mode",
+            stream=True,
         ),
         KeyUse("subscribe", "deixis/{cell}/detections", Detections, Policy.FIFO, 64),
         KeyUse("subscribe", "deixis/{cell}/speech/transcript", Transcript, Policy.FIFO, 64),
