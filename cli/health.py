@@ -2,8 +2,9 @@
 
 For container health checks (and scripts): it joins the cell's network with the same settings
 the service has, waits for one status message on `deixis/{cell}/status/{service}` and prints it
-as a JSON line. No status within the timeout, a service still starting, stopping or degraded,
-or no network at all (said within a second, not after the timeout): unhealthy.
+as a JSON line. No status within the timeout, a service still starting, stopping or degraded
+(a required input silent too long: the key and its age are named), or no network at all (said
+within a second, not after the timeout): unhealthy.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from schemas.status import ServiceStatus
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
 from services.runtime.session import unreachable, wait_linked
+from services.runtime.staleness import describe
 from settings import Settings
 
 
@@ -58,6 +60,7 @@ async def check(settings: Settings, service: str, timeout_s: float) -> tuple[boo
             "rejected": sum(st.rejected.values()),
             "dropped": sum(st.dropped.values()),
             "detail": st.detail,
+            "stale": st.stale,
         }
     finally:
         await node.close()
@@ -74,6 +77,9 @@ def run_health(settings: Settings, args: argparse.Namespace) -> int:
     print(dumps(report), flush=True)
     if not healthy:
         why = report.get("reason") or f"state {report.get('state')}"
+        stale = report.get("stale") or {}
+        if stale:
+            why += ": " + describe(stale)
         print(f"deixis health: {service} is not healthy: {why}", file=sys.stderr)
     return 0 if healthy else 1
 

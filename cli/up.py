@@ -3,6 +3,10 @@
 The hub is a router-mode session in this process, listening on `zenoh.hub`; services and other
 commands (`deixis echo`, a plain zenoh-python session) connect to that endpoint, so nothing but
 loopback is used and no router binary is needed.
+
+It supervises: a service that dies is restarted with backoff (0.5 s doubling to 8 s), and one
+that cannot start (exit 2 or 3, or dying right at each start) stops the cell with a non-zero
+exit, unless `--keep-going` runs the rest without it.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ from schemas.pointer import PointedPoint
 from schemas.pose import People2D
 from schemas.sim import SimTruth
 from schemas.workspace import Workspace
-from services.launch import LocalCell, die_with_parent
+from services.launch import Child, LocalCell, die_with_parent
 from services.recorder.child import READY_TEXT, record_command
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
@@ -82,8 +86,16 @@ class UpRun:
         self.settings = settings
         self.args = args
         self.cell = LocalCell(
-            settings, args.cell, args.overrides, args.log_level, echo=not (args.quiet or args.json)
+            settings,
+            args.cell,
+            args.overrides,
+            args.log_level,
+            echo=not (args.quiet or args.json),
+            supervise=True,
+            on_give_up=self._gave_up,
         )
+        self.stop = asyncio.Event()
+        self.cannot_start: list[str] = []
         self.counts: defaultdict[str, int] = defaultdict(int)
         self.errors = TruthErrors()
         # With several pointer.modes, each mode's own stream is scored on the same frames too.
@@ -101,6 +113,19 @@ class UpRun:
         self.recorder: asyncio.subprocess.Process | None = None
         self._recorder_pump: asyncio.Task[None] | None = None
         self.recording: dict[str, Any] | None = None
+
+    def _gave_up(self, child: Child, why: str) -> None:
+        self.cannot_start.append(child.name)
+        if self.args.keep_going:
+            print(f"deixis up: running on without {child.name} (--keep-going)", file=sys.stderr)
+        else:
+            print(
+                f"deixis up: stopping the cell: {child.name} cannot start ({why}); "
+                "--keep-going runs the rest without it",
+                file=sys.stderr,
+                flush=True,
+            )
+            self.stop.set()
 
     def _count(self, sample: zenoh.Sample) -> None:
         self.counts[str(sample.key_expr)] += 1  # Zenoh thread; a dict increment is GIL-safe
@@ -125,7 +150,7 @@ class UpRun:
             for mode in self.mode_errors
             for hand in ("left", "right")
         ]
-        stop = asyncio.Event()
+        stop = self.stop
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
@@ -170,7 +195,9 @@ class UpRun:
         else:
             print(self.human(summary), flush=True)
         recorded = self.recording is None or self.recording.get("exit_code") == 0
-        return 0 if self.cell.all_exited_cleanly() and recorded else 1
+        if self.cannot_start and not self.args.keep_going:
+            return 1
+        return 0 if self.cell.all_exited_cleanly(self.args.keep_going) and recorded else 1
 
     async def _start_recorder(self) -> bool:
         """`deixis record FILE` as a child process (its own GIL and writer thread), started and
@@ -303,7 +330,12 @@ class UpRun:
     def summary(self) -> dict[str, Any]:
         return {
             "services": {
-                name: {"pid": c.proc.pid, "exit_code": c.exit_code}
+                name: {
+                    "pid": c.proc.pid,
+                    "exit_code": c.exit_code,
+                    "restarts": c.restarts.count,
+                    "cannot_start": c.gave_up or None,
+                }
                 for name, c in self.cell.children.items()
             },
             "messages": dict(sorted(self.counts.items())),
@@ -324,7 +356,11 @@ class UpRun:
     def human(summary: dict[str, Any]) -> str:
         lines = ["deixis up summary:"]
         for name, st in summary["services"].items():
-            lines.append(f"  {name:10s} pid {st['pid']:7d} exit {st['exit_code']}")
+            lines.append(
+                f"  {name:10s} pid {st['pid']:7d} exit {st['exit_code']}"
+                + (f", restarted {st['restarts']}x" if st["restarts"] else "")
+                + (f", cannot start: {st['cannot_start']}" if st["cannot_start"] else "")
+            )
         for hand, st in summary["pointer"].items():
             if st["mean_error_m"] is not None:
                 lines.append(
@@ -361,6 +397,11 @@ def register(p: argparse.ArgumentParser) -> None:
         metavar="FILE.mcap",
         default=None,
         help="record every key of the cell to FILE.mcap meanwhile (as deixis record)",
+    )
+    p.add_argument(
+        "--keep-going",
+        action="store_true",
+        help="run on without a service that cannot start (default: stop the cell, exit 1)",
     )
 
 

@@ -1,7 +1,9 @@
 """A local cell: the Zenoh hub in this process and the services as child processes.
 
 `deixis up` and `deixis bench` both run one. Children get the same cell file and `--set`
-overrides the parent validated, and are stopped in reverse start order with SIGINT.
+overrides the parent validated, and are stopped in reverse start order with SIGINT. With
+`supervise=True` (`deixis up`) a child that dies is restarted with backoff
+(`services/runtime/restart.py`); one that cannot start is given up on and reported.
 """
 
 from __future__ import annotations
@@ -12,11 +14,13 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import zenoh
 
 from services.registry import SERVICES
+from services.runtime.restart import Restarts
 from services.runtime.session import open_hub
 from settings import Settings, SettingsError
 
@@ -40,6 +44,16 @@ class Child:
     lines: list[str] = field(default_factory=list)
     exit_code: int | None = None
     stopping: bool = False
+    service: str = ""
+    overrides: list[str] = field(default_factory=list)
+    started: float = field(default_factory=time.monotonic)
+    restarts: Restarts = field(default_factory=Restarts)
+    #: Why the supervisor stopped restarting it (it cannot start); empty while it may run.
+    gave_up: str = ""
+
+
+#: Called when a supervised child is given up on: (child, why).
+GiveUp = Callable[[Child, str], None]
 
 
 def child_command(
@@ -61,6 +75,14 @@ def child_command(
     return cmd
 
 
+def last_error(lines: list[str]) -> str:
+    """The message of a child's last ERROR log line (what it said when it gave up), or ""."""
+    for line in reversed(lines):
+        if " ERROR " in line:
+            return line.split(": ", 1)[-1]
+    return ""
+
+
 class LocalCell:
     """Start with `await start(names)`, stop with `await stop()`; `hub` is the router session."""
 
@@ -71,8 +93,13 @@ class LocalCell:
         overrides: list[str],
         log_level: str | None = None,
         echo: bool = True,
+        supervise: bool = False,
+        on_give_up: GiveUp | None = None,
     ) -> None:
         self.settings = settings
+        self.supervise = supervise
+        self._on_give_up = on_give_up
+        self._stopping = False
         self._cell_file = cell_file
         self._overrides = list(overrides)
         self._log_level = log_level
@@ -114,9 +141,18 @@ class LocalCell:
             raise SettingsError(f"a child named {label!r} is already running")
         if self.hub is None and self.needs_hub:
             self.open_hub()
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
         overrides = self._overrides + list(extra_overrides or [])
-        proc = await asyncio.create_subprocess_exec(
+        proc = await self._spawn(label, service, overrides)
+        child = Child(label, proc, service=service, overrides=overrides)
+        self.children[label] = child
+        self._tasks.append(asyncio.create_task(self._pump(child, proc)))
+        self._tasks.append(asyncio.create_task(self._reap(child)))
+
+    async def _spawn(
+        self, label: str, service: str, overrides: list[str]
+    ) -> asyncio.subprocess.Process:
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        return await asyncio.create_subprocess_exec(
             *child_command(service, self._cell_file, overrides, self._log_level, label),
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.STDOUT,
@@ -125,14 +161,10 @@ class LocalCell:
             start_new_session=True,  # Ctrl-C reaches us only; we stop the children in order
             preexec_fn=die_with_parent if sys.platform == "linux" else None,
         )
-        child = Child(label, proc)
-        self.children[label] = child
-        self._tasks.append(asyncio.create_task(self._pump(child)))
-        self._tasks.append(asyncio.create_task(self._reap(child)))
 
-    async def _pump(self, child: Child) -> None:
-        assert child.proc.stdout is not None
-        async for raw in child.proc.stdout:
+    async def _pump(self, child: Child, proc: asyncio.subprocess.Process) -> None:
+        assert proc.stdout is not None
+        async for raw in proc.stdout:
             line = raw.decode(errors="replace").rstrip()
             child.lines.append(line)
             del child.lines[:-50]
@@ -140,14 +172,50 @@ class LocalCell:
                 print(f"[{child.name}] {line}", file=sys.stderr, flush=True)
 
     async def _reap(self, child: Child) -> None:
-        code = await child.proc.wait()
-        child.exit_code = code
-        if not child.stopping:
-            print(f"deixis: {child.name} exited early with code {code}", file=sys.stderr)
+        while True:
+            code = await child.proc.wait()
+            child.exit_code = code
+            if child.stopping or self._stopping:
+                return
+            ran_s = time.monotonic() - child.started
+            print(
+                f"deixis: {child.name} exited early with code {code} after {ran_s:.1f} s",
+                file=sys.stderr,
+            )
             for line in child.lines[-10:]:
                 print(f"  [{child.name}] {line}", file=sys.stderr)
+            if not self.supervise:
+                return
+            decision = child.restarts.after_exit(code, ran_s)
+            if not decision.restart:
+                if decision.reason:
+                    said = last_error(child.lines)
+                    child.gave_up = decision.reason + (f": {said}" if said else "")
+                    print(
+                        f"deixis: {child.name} cannot start: {child.gave_up}; not restarting it",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                    if self._on_give_up is not None:
+                        self._on_give_up(child, child.gave_up)
+                return
+            print(
+                f"deixis: restarting {child.name} in {decision.delay_s:g} s "
+                f"(restart {child.restarts.count})",
+                file=sys.stderr,
+                flush=True,
+            )
+            await asyncio.sleep(decision.delay_s)
+            if child.stopping or self._stopping:
+                return
+            proc = await self._spawn(child.name, child.service, child.overrides)
+            child.proc, child.started, child.exit_code = proc, time.monotonic(), None
+            self._tasks.append(asyncio.create_task(self._pump(child, proc)))
+            if self._stopping:  # stop() began while this one was being started
+                proc.send_signal(signal.SIGINT)
 
     async def stop(self) -> None:
+        self._stopping = True
         children = list(self.children.values())
         for child in reversed(children):
             child.stopping = True
@@ -171,5 +239,8 @@ class LocalCell:
             self.hub.close()  # type: ignore[no-untyped-call]
             self.hub = None
 
-    def all_exited_cleanly(self) -> bool:
-        return all(c.exit_code == 0 for c in self.children.values())
+    def all_exited_cleanly(self, keep_going: bool = False) -> bool:
+        """Every child stopped with 0; with `keep_going` the ones given up on do not count."""
+        return all(
+            c.exit_code == 0 for c in self.children.values() if not (keep_going and c.gave_up)
+        )

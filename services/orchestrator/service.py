@@ -24,14 +24,16 @@ from services.orchestrator.race import Strategies
 from services.orchestrator.tasks import Outputs, TaskRunner
 from services.runtime.actions import ActionServer, ServerGoal
 from services.runtime.bridge import Policy
+from services.runtime.lifecycle import ServiceFatal
 from services.runtime.node import Node, new_goal_id
 from services.speech.gate import TranscriptGate
+from services.workspace.live import LiveWorkspace
+from services.workspace.model import WorkspaceModel
 from services.workspace.robot_live import LiveRobotFrame
+from services.workspace.startup import configured_workspace, published_workspace
 from settings import SettingsError
 
 log = logging.getLogger(__name__)
-
-WORKSPACE_RETRY_S = 2.0
 
 
 class Orchestrator:
@@ -129,18 +131,25 @@ class Orchestrator:
         async for item in self.node.subscribe(key, PointedPoint, Policy.LATEST):
             self.wrists.add(item.msg)
 
+    def set_workspace(self, model: WorkspaceModel) -> None:
+        self.workspace = model.to_message()
+
     async def workspace_updates(self) -> None:
-        key = keys.workspace(self.node.cell)
-        sub = self.node.subscribe(key, Workspace, Policy.LATEST)
-        while self.workspace is None:
-            ws = await self.node.get_message(key, Workspace, timeout_s=1.0)
-            if ws is not None:
-                self.workspace = ws
-                log.info("workspace from %s (camera %s)", ws.source, ws.camera_id)
-                break
-            await asyncio.sleep(WORKSPACE_RETRY_S)
-        async for item in sub:
-            self.workspace = item.msg
+        """The workspace as the pointer follows it: the file or corners, else the first one
+        published; then every published or edited one, and answering which is in use (so a
+        calibrator counts the orchestrator among the services that took its table)."""
+        s = self.node.settings
+        try:
+            model = configured_workspace(s)
+        except ServiceFatal as exc:  # hand-over works without a table: wait for a published one
+            log.error("%s; handing over at the configured location until one is published", exc)
+            model = None
+        if model is None:
+            model = await published_workspace(self.node, s.camera.id)
+        self.set_workspace(model)
+        live = LiveWorkspace(self.node, model, s.workspace.file, s.workspace.watch_s)
+        live.on_change = self.set_workspace
+        await live.run()
 
 
 async def main(node: Node) -> None:
