@@ -24,13 +24,11 @@ from services.orchestrator.race import Strategies
 from services.orchestrator.tasks import Outputs, TaskRunner
 from services.runtime.actions import ActionServer, ServerGoal
 from services.runtime.bridge import Policy
-from services.runtime.lifecycle import ServiceFatal
 from services.runtime.node import Node, new_goal_id
 from services.speech.gate import TranscriptGate
-from services.workspace.live import LiveWorkspace
+from services.workspace.live import follow
 from services.workspace.model import WorkspaceModel
 from services.workspace.robot_live import LiveRobotFrame
-from services.workspace.startup import configured_workspace, published_workspace
 from settings import SettingsError
 
 log = logging.getLogger(__name__)
@@ -135,21 +133,8 @@ class Orchestrator:
         self.workspace = model.to_message()
 
     async def workspace_updates(self) -> None:
-        """The workspace as the pointer follows it: the file or corners, else the first one
-        published; then every published or edited one, and answering which is in use (so a
-        calibrator counts the orchestrator among the services that took its table)."""
-        s = self.node.settings
-        try:
-            model = configured_workspace(s)
-        except ServiceFatal as exc:  # hand-over works without a table: wait for a published one
-            log.error("%s; handing over at the configured location until one is published", exc)
-            model = None
-        if model is None:
-            model = await published_workspace(self.node, s.camera.id)
-        self.set_workspace(model)
-        live = LiveWorkspace(self.node, model, s.workspace.file, s.workspace.watch_s)
-        live.on_change = self.set_workspace
-        await live.run()
+        """Hand-over works without a table (at the configured location) until one comes."""
+        await follow(self.node, self.set_workspace)
 
 
 async def main(node: Node) -> None:

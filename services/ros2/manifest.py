@@ -33,10 +33,22 @@ MANIFEST = Manifest(
             64,
             note="as deixis_msgs/RobotCommand and the target's PointStamped",
         ),
+        KeyUse("serve", "deixis/{cell}/workspace", Workspace, note="the workspace in use"),
         KeyUse(
-            "subscribe", "deixis/{cell}/workspace", Workspace, Policy.LATEST, 1, note="/tf_static"
+            "subscribe",
+            "deixis/{cell}/workspace",
+            Workspace,
+            Policy.FIFO,
+            16,
+            note="a calibrator's new table: /tf_static",
         ),
-        KeyUse("query", "deixis/{cell}/workspace", Workspace, note="at start, until one answers"),
+        KeyUse(
+            "query",
+            "deixis/{cell}/workspace",
+            Workspace,
+            when="no workspace.file or workspace.corners",
+            note="at start, until one answers",
+        ),
         KeyUse(
             "serve",
             "deixis/{cell}/robot/frame",

@@ -20,7 +20,6 @@ from schemas.action import TaskFeedback, TaskGoal, TaskResult
 from schemas.base import BOTH_HANDS, Hand
 from schemas.interaction import RobotCommand
 from schemas.pointer import PointedPoint
-from schemas.workspace import Workspace
 from services.ros2 import convert
 from services.ros2 import types as t
 from services.ros2.convert import Frames, RobotFrame
@@ -29,14 +28,13 @@ from services.ros2.names import DEFAULT_QOS, TF_STATIC_QOS, NodeName, resolve
 from services.runtime.actions import ActionClient
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
+from services.workspace.live import follow
 from services.workspace.model import WorkspaceModel
 from services.workspace.robot_live import LiveRobotFrame
-from services.workspace.startup import usable
 
 log = logging.getLogger(__name__)
 
 FRAMES = ("camera", "workplane", "robot")
-WORKSPACE_RETRY_S = 2.0
 COMMAND_QUEUE = 64
 
 
@@ -239,19 +237,8 @@ class Ros2Node:
             self.on_command(item.msg, item.key)
 
     async def workspaces(self) -> None:
-        key = keys.workspace(self.node.cell)
-        sub = self.node.subscribe(key, Workspace, Policy.LATEST)
-        while self.workspace is None:
-            answer = await self.node.get_message(key, Workspace, timeout_s=1.0)
-            model = usable(answer, self.frames.camera_id) if answer is not None else None
-            if model is not None:
-                self.set_workspace(model)
-                break
-            await asyncio.sleep(WORKSPACE_RETRY_S)
-        async for item in sub:
-            model = usable(item.msg, self.frames.camera_id)
-            if model is not None:
-                self.set_workspace(model)
+        """The table the pointer uses, followed live (file, publications, queryable)."""
+        await follow(self.node, self.set_workspace)
 
     async def run(self) -> None:
         await asyncio.gather(

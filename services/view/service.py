@@ -28,8 +28,6 @@ from schemas.camera import Frame
 from schemas.codec import DecodeError
 from schemas.interaction import Detections, RobotCommand, Say
 from schemas.pointer import PointedPoint
-from schemas.workspace import Workspace
-from services.geometry import GeometryError
 from services.runtime.bridge import Policy, RawSample, Received
 from services.runtime.images import ImageError
 from services.runtime.lifecycle import ServiceFatal
@@ -39,13 +37,12 @@ from services.view.channels import Channels
 from services.view.images import check_jpeg, color_jpeg, depth_jpeg
 from services.view.state import Snapshot, ViewState, build_scene
 from services.view.transforms import transforms
+from services.workspace.live import follow
 from services.workspace.model import WorkspaceModel
 from services.workspace.robot_frame import RobotFrameModel
 from services.workspace.robot_live import LiveRobotFrame
 
 log = logging.getLogger(__name__)
-
-WORKSPACE_RETRY_S = 1.0
 
 
 class Worker:
@@ -123,29 +120,12 @@ class View:
         """The robot base joins the frame tree (`/tf`) from the next scene tick."""
         self.state.robot = model
 
-    def offer_workspace(self, key: str, msg: Workspace) -> None:
-        if msg.camera_id != self.cam:
-            return  # another camera's table on the shared key
-        try:
-            self.state.workspace = WorkspaceModel.from_message(msg)
-        except GeometryError as exc:
-            self.node.reject_kind(key, "bad_workspace", str(exc))
+    def set_workspace(self, model: WorkspaceModel) -> None:
+        self.state.workspace = model
 
     async def workspace(self) -> None:
-        key = keys.workspace(self.node.cell)
-        sub = self.node.subscribe(key, Workspace, Policy.LATEST)
-        while self.state.workspace is None:
-            answer = await self.node.get_message(key, Workspace, timeout_s=WORKSPACE_RETRY_S)
-            if answer is not None:
-                self.offer_workspace(key, answer)
-            if self.state.workspace is None:
-                try:
-                    item = await asyncio.wait_for(sub.receive(), WORKSPACE_RETRY_S)
-                except TimeoutError:
-                    continue
-                self.offer_workspace(item.key, item.msg)
-        async for item in sub:
-            self.offer_workspace(item.key, item.msg)
+        """The table the pointer uses, followed live (file, publications, queryable)."""
+        await follow(self.node, self.set_workspace)
 
     async def frames(self) -> None:
         async for item in self.node.subscribe(self.frame_key, Frame, Policy.LATEST):

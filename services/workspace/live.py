@@ -1,6 +1,7 @@
 """The workspace a running service uses: replaced by published or edited ones, last good kept.
 
-A service (pointer, snap) builds one `LiveWorkspace` and runs it beside its work. It answers
+A service (pointer, snap) builds one `LiveWorkspace` and runs it beside its work; one that works
+without a table until one comes (orchestrator, view, ros2) runs `follow`. It answers
 `deixis/{cell}/workspace` as a queryable, accepts a new Workspace published on that key by a
 calibrator, and reloads the workspace file when it changes. Anything unusable (another
 camera, collinear corners, a malformed file) is refused with the reason, counted as a
@@ -20,9 +21,11 @@ from schemas import keys
 from schemas.workspace import Workspace
 from services.geometry import GeometryError
 from services.runtime.bridge import Policy, Subscription
+from services.runtime.lifecycle import ServiceFatal
 from services.runtime.node import Node, QueryIn
 from services.workspace.file import WorkspaceFileError, load_workspace
 from services.workspace.model import WorkspaceModel
+from services.workspace.startup import configured_workspace, published_workspace
 
 log = logging.getLogger(__name__)
 
@@ -135,3 +138,20 @@ class LiveWorkspace:
         while True:
             await asyncio.sleep(self.watch_s)
             self.check_file()
+
+
+async def follow(node: Node, on_change: Listener) -> None:
+    """For a service that works without a table until one comes (the orchestrator, the view, the
+    ROS 2 node): the configured workspace or else the first published one, then every new one,
+    answering the workspace queryable as the pointer does, so a calibrator counts it among the
+    services that took its table. Runs until cancelled."""
+    s = node.settings
+    try:
+        model = configured_workspace(s)
+    except ServiceFatal as exc:  # the service serves on without a table; one may be published
+        log.error("%s; waiting for a published workspace", exc)
+        model = None
+    if model is None:
+        model = await published_workspace(node, s.camera.id)
+    on_change(model)
+    await LiveWorkspace(node, model, s.workspace.file, s.workspace.watch_s, on_change).run()
