@@ -91,6 +91,8 @@ async def _serve(
         session.close()  # type: ignore[no-untyped-call]
         raise
     refuse = settings.health.duplicates == "refuse"
+    twins = TwinWatch(node, refuse)
+    twins.start()  # before the query: a token either predates the query or appears in the watch
     others = await others_alive(node)
     if others:
         text = duplicate_message(node.service, node.cell, node.instance, others)
@@ -99,8 +101,6 @@ async def _serve(
             await node.close()
             return 3
         log.warning("%s", text)
-    twins = TwinWatch(node, refuse)
-    twins.start()
     loop = asyncio.get_running_loop()
     code = 0
     status_task = loop.create_task(_report_forever(node, notifier))

@@ -1,11 +1,13 @@
 """One instance per service name in a cell: a second one is refused, or warned about.
 
 Each service holds the token `deixis/{cell}/@alive/{service}/{instance}` (instance = host-pid).
-At start a service asks which tokens of its name are alive; another one means a leftover or a
-second start, and the newcomer stops naming both (or only warns under `health.duplicates =
-"warn"`). Two started at the same moment both miss each other in that query; each then sees the
-other's token appear, and the one whose instance sorts last leaves, so exactly one stays. A
-restarted service is not refused: its predecessor's token vanishes with its link.
+At start a service watches the tokens of its name, then asks which are alive; another one means
+a leftover or a second start, and the newcomer stops naming both (or only warns under
+`health.duplicates = "warn"`). With the watch first, a twin's token either predates the query
+(found) or appears in the watch: two started at the same moment that both miss each other in
+the query each see the other's token appear, and the one whose instance sorts last leaves, so
+exactly one stays. A restarted service is not refused: its predecessor's token vanishes with
+its link.
 """
 
 from __future__ import annotations

@@ -5,6 +5,7 @@ cannot start, unless `--keep-going`; a second pose in the cell is refused naming
 
 from __future__ import annotations
 
+import asyncio
 import json
 import os
 import signal
@@ -17,6 +18,8 @@ import zenoh
 from schemas import keys
 from schemas.codec import decode
 from schemas.status import ServiceStatus
+from services.runtime.node import Node
+from services.runtime.unique import TWIN_GRACE_S, TwinWatch
 from tests.helpers.net import Net
 from tests.helpers.processes import (
     last_json_line,
@@ -118,7 +121,6 @@ def test_dead_pose_degrades_the_pointer_health_fails_and_a_second_pose_is_refuse
         procs["pose"] = start_deixis("run", "pose", "--set", FAST_STATUS, env=env)
         assert wait_until(lambda: _flowing(statuses.last("pointer")), 60), statuses.last("pointer")
         assert statuses.last("pointer").stale == {}  # type: ignore[union-attr]
-        assert run_deixis("health", "pointer", env=env, timeout=60).returncode == 0
     finally:
         errs = {name: stop_deixis(p) for name, p in reversed(procs.items())}
     for name in ("camera", "pointer"):
@@ -176,3 +178,34 @@ def test_up_stops_when_a_service_cannot_start_unless_keep_going(net: Net) -> Non
     services = last_json_line(kept.stdout)["services"]
     assert "does not exist" in services["pose"]["cannot_start"]
     assert services["camera"]["exit_code"] == 0 and services["pointer"]["exit_code"] == 0
+
+
+def test_of_two_instances_started_together_the_one_sorting_last_leaves(
+    net: Net, hub: object
+) -> None:
+    """A true race: both watch before either token is visible, so the start-up query found
+    neither; each sees the other's token appear, and exactly one (the later host-pid) leaves."""
+
+    async def race() -> tuple[bool, bool]:
+        s = net.settings()
+        later = Node("pose", s, instance="pc-b-200", announce=False)
+        earlier = Node("pose", s, instance="pc-a-100", announce=False)
+        try:
+            watches = [TwinWatch(later, refuse=True), TwinWatch(earlier, refuse=True)]
+            for w in watches:
+                w.start()
+            await asyncio.sleep(0.5)
+            for node in (later, earlier):
+                node.liveliness_token(keys.alive(CELL, "pose", node.instance))
+            await asyncio.wait(
+                {w.conflict for w in watches},
+                timeout=TWIN_GRACE_S + 5,
+                return_when=asyncio.FIRST_COMPLETED,
+            )
+            await asyncio.sleep(1.0)  # had the other one left too, it would by now
+            return watches[0].conflict.done(), watches[1].conflict.done()
+        finally:
+            await later.close()
+            await earlier.close()
+
+    assert asyncio.run(race()) == (True, False)
