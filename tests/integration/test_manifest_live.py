@@ -159,6 +159,12 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Net, list[R
                 r.name + ":\n" + r.text()[-3000:]
             )
 
+        # The workspace's followers serve its queryable once they have one (the sim's table).
+        for r in (r for r in services if r.name in ("pointer", "orchestrator", "view", "ros2")):
+            assert wait_until(lambda r=r: "workspace published on" in r.text(), 90), (
+                r.name + ":\n" + r.text()[-3000:]
+            )
+
         def tool(name: str, manifest: str, *args: str) -> Run:
             t = Run(name, manifest, list(args), logs / f"{name}.log")
             tools.append(t)
