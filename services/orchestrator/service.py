@@ -26,12 +26,12 @@ from services.runtime.actions import ActionServer, ServerGoal
 from services.runtime.bridge import Policy
 from services.runtime.node import Node, new_goal_id
 from services.speech.gate import TranscriptGate
+from services.workspace.live import follow
+from services.workspace.model import WorkspaceModel
 from services.workspace.robot_live import LiveRobotFrame
 from settings import SettingsError
 
 log = logging.getLogger(__name__)
-
-WORKSPACE_RETRY_S = 2.0
 
 
 class Orchestrator:
@@ -129,18 +129,12 @@ class Orchestrator:
         async for item in self.node.subscribe(key, PointedPoint, Policy.LATEST):
             self.wrists.add(item.msg)
 
+    def set_workspace(self, model: WorkspaceModel) -> None:
+        self.workspace = model.to_message()
+
     async def workspace_updates(self) -> None:
-        key = keys.workspace(self.node.cell)
-        sub = self.node.subscribe(key, Workspace, Policy.LATEST)
-        while self.workspace is None:
-            ws = await self.node.get_message(key, Workspace, timeout_s=1.0)
-            if ws is not None:
-                self.workspace = ws
-                log.info("workspace from %s (camera %s)", ws.source, ws.camera_id)
-                break
-            await asyncio.sleep(WORKSPACE_RETRY_S)
-        async for item in sub:
-            self.workspace = item.msg
+        """Hand-over works without a table (at the configured location) until one comes."""
+        await follow(self.node, self.set_workspace)
 
 
 async def main(node: Node) -> None:
