@@ -10,6 +10,8 @@ from settings.base import Section
 
 #: Default hub endpoint: `deixis up` listens here, every other session connects here.
 DEFAULT_HUB = "tcp/127.0.0.1:7447"
+#: What a frame may carry beyond its pixels (see `ZenohSettings.frame_limit`).
+FRAME_HEADROOM_BYTES = 1 << 20
 
 
 class ZenohSettings(Section):
@@ -54,3 +56,22 @@ class ZenohSettings(Section):
     def tls(self) -> bool:
         """Whether this process authenticates with a certificate (mutual TLS)."""
         return self.tls_certificate is not None
+
+    max_payload_bytes: int = Field(
+        default=1 << 20,
+        gt=0,
+        description="largest payload of a message without images; bigger: dropped, too_large",
+    )
+    max_frame_bytes: int | None = Field(
+        default=None,
+        gt=0,
+        description="largest payload carrying images; unset: camera.width x height x 5 + 1 MiB",
+    )
+
+    def frame_limit(self, width: int, height: int) -> int:
+        """Bytes a frame may take: rgb8 colour (3 B/px) and z16 depth (2 B/px) at the camera's
+        size, plus 1 MiB for the msgpack envelope and intrinsics (a few hundred bytes) and any
+        larger colour encoding's slack, unless `max_frame_bytes` says otherwise."""
+        if self.max_frame_bytes is not None:
+            return self.max_frame_bytes
+        return width * height * (3 + 2) + FRAME_HEADROOM_BYTES

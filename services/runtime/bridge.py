@@ -2,7 +2,9 @@
 
 Zenoh has no asyncio API. Its callbacks run on Zenoh's threads, so they only copy the payload
 and hand it to the event loop with `call_soon_threadsafe`; decoding and validation happen on the
-loop, after the queue policy has dropped what would be stale anyway.
+loop, after the queue policy has dropped what would be stale anyway. A payload over the key's size
+limit is never copied: its length is read from Zenoh's buffer, and only the key and the length
+reach the loop, to be counted as `too_large`.
 """
 
 from __future__ import annotations
@@ -57,9 +59,17 @@ class RawQueue(Generic[T]):
         maxsize: int,
         on_drop: Callable[[str, int], None],
         convert: Callable[[RawSample], T | None],
+        limit: int | None = None,
+        on_too_large: Callable[[str, DecodeError], None] | None = None,
     ) -> None:
+        """`limit`: the largest payload in bytes; a bigger one goes to `on_too_large` (on the
+        loop) uncopied."""
         if maxsize < 1:
             raise ValueError("queue size must be >= 1")
+        if limit is not None and on_too_large is None:
+            raise ValueError("a size limit needs on_too_large to count what it drops")
+        self._limit = limit
+        self._on_too_large = on_too_large
         self._loop = loop
         self._policy = policy
         self._maxsize = 1 if policy is Policy.LATEST else maxsize
@@ -74,6 +84,11 @@ class RawQueue(Generic[T]):
         if self._closed:
             return
         try:
+            err = too_large(sample.payload, self._limit)
+            if err is not None:
+                assert self._on_too_large is not None
+                self._loop.call_soon_threadsafe(self._on_too_large, str(sample.key_expr), err)
+                return
             item = RawSample(
                 str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding), time.time()
             )
@@ -111,6 +126,16 @@ class RawQueue(Generic[T]):
     def close(self) -> None:
         self._closed = True
         self._ready.set()
+
+
+def too_large(payload: zenoh.ZBytes | None, limit: int | None) -> DecodeError | None:
+    """A `too_large` error when `payload` is over `limit` bytes, read without copying it."""
+    if payload is None or limit is None:
+        return None
+    size = len(payload)
+    if size <= limit:
+        return None
+    return DecodeError("too_large", f"{size} bytes, the limit is {limit}")
 
 
 def decoder(

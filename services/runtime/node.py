@@ -21,7 +21,7 @@ import zenoh
 
 from schemas import keys
 from schemas.base import Message
-from schemas.codec import DecodeError, decode, encode
+from schemas.codec import DecodeError, blob_layout, decode, encode
 from schemas.status import ServiceStatus
 from services.runtime.bridge import (
     Policy,
@@ -31,6 +31,7 @@ from services.runtime.bridge import (
     Subscription,
     call_soon,
     decoder,
+    too_large,
 )
 from services.runtime.counters import Counters
 from services.runtime.logs import RateLimitedLog
@@ -219,6 +220,15 @@ class Node:
             log.info("%s running again: its inputs flow", self.service)
         return self.stale
 
+    def payload_limit(self, cls: type[Message] | None) -> int:
+        """The largest payload taken for `cls`: a frame's size for messages carrying images and
+        for raw payloads (JPEGs, anything), `zenoh.max_payload_bytes` for every other message,
+        whose fields are numbers, names and short lists."""
+        z = self.settings.zenoh
+        if cls is None or blob_layout(cls):
+            return z.frame_limit(self.settings.camera.width, self.settings.camera.height)
+        return z.max_payload_bytes
+
     # --- declarations ---------------------------------------------------------------------------
 
     def note(
@@ -275,7 +285,9 @@ class Node:
             self.counters.received[key] += 1
             self.reject(key, err)
 
-        queue = RawQueue(self.loop, policy, maxsize, self.drop, decoder(cls, bad, received))
+        convert = decoder(cls, bad, received)
+        limit = self.payload_limit(cls)
+        queue = RawQueue(self.loop, policy, maxsize, self.drop, convert, limit, bad)
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
         return Subscription(queue, lambda: self._undeclare(zsub), on_iterate=self.ready)
@@ -292,16 +304,25 @@ class Node:
         self, key_expr: str, policy: Policy = Policy.FIFO, maxsize: int = 1024
     ) -> RawSubscription:
         self.note("subscribe", key_expr, policy=policy, queue=_size(policy, maxsize))
-        queue: RawQueue[RawSample] = RawQueue(self.loop, policy, maxsize, self.drop, _as_is)
+        limit = self.payload_limit(None)
+        queue: RawQueue[RawSample] = RawQueue(
+            self.loop, policy, maxsize, self.drop, _as_is, limit, self.reject
+        )
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
         return RawSubscription(queue, lambda: self._undeclare(zsub))
 
     def subscribe_callback(self, key_expr: str, callback: Callable[[RawSample], None]) -> None:
-        """Run `callback` on the loop for every sample, no queue (for small control streams)."""
+        """Run `callback` on the loop for every sample, no queue (for small control streams:
+        `zenoh.max_payload_bytes` at most, a bigger one is counted too_large)."""
         self.note("subscribe", key_expr)
+        limit = self.settings.zenoh.max_payload_bytes
 
         def feed(sample: zenoh.Sample) -> None:
+            err = too_large(sample.payload, limit)
+            if err is not None:
+                call_soon(self.loop, self.reject, str(sample.key_expr), err)
+                return
             raw = RawSample(
                 str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding), time.time()
             )
@@ -312,8 +333,13 @@ class Node:
     def queryable(self, key_expr: str, handler: QueryHandler) -> None:
         """Answer queries on the loop; the handler returns a message, None (no reply) or raises."""
         self.note("serve", key_expr)
+        limit = self.settings.zenoh.max_payload_bytes
 
         def on_query(query: zenoh.Query) -> None:
+            err = too_large(query.payload, limit)
+            if err is not None:
+                call_soon(self.loop, self._refuse, query, str(query.key_expr), err)
+                return
             payload = query.payload.to_bytes() if query.payload is not None else b""
             encoding = str(query.encoding) if query.encoding is not None else ""
             item = QueryIn(str(query.key_expr), str(query.parameters), payload, encoding)
@@ -321,6 +347,14 @@ class Node:
 
         qable = self.session.declare_queryable(key_expr, on_query)
         self._declared.append(qable)
+
+    def _refuse(self, query: zenoh.Query, key: str, err: DecodeError) -> None:
+        """A request over the size limit: counted, answered with an error, never copied."""
+        self.reject(key, err)
+        try:
+            query.reply_err(f"{err.kind}: {err.detail}".encode())
+        finally:
+            query.drop()  # type: ignore[no-untyped-call]
 
     def _start_query(self, query: zenoh.Query, item: QueryIn, handler: QueryHandler) -> None:
         task = self.loop.create_task(self._answer(query, item, handler))
@@ -362,10 +396,15 @@ class Node:
         self.note("query", selector.split("?", 1)[0])
         done: asyncio.Future[list[RawSample]] = self.loop.create_future()
         replies: list[RawSample] = []
+        limit = self.payload_limit(None)
 
         def on_reply(reply: zenoh.Reply) -> None:
             if reply.ok is not None:
                 sample = reply.ok
+                big = too_large(sample.payload, limit)
+                if big is not None:
+                    call_soon(self.loop, self.reject, str(sample.key_expr), big)
+                    return
                 raw = RawSample(
                     str(sample.key_expr),
                     sample.payload.to_bytes(),

@@ -158,3 +158,67 @@ def test_liveliness_and_status(net: Net, hub: object) -> None:
 def test_point3_names_its_frame() -> None:
     with pytest.raises(ValueError):
         Point3(frame="", x=0, y=0, z=0)
+
+
+def test_a_payload_over_the_limit_is_counted_too_large_on_every_receive_path(
+    net: Net, hub: object
+) -> None:
+    """Subscriptions (queued, raw, callback), queryables and query replies all refuse it."""
+
+    async def body() -> None:
+        settings = net.settings("zenoh.max_payload_bytes=1000", "zenoh.max_frame_bytes=5000")
+        a, b = Node("alpha", settings), Node("beta", settings)
+        try:
+            await asyncio.sleep(0.5)
+            assert b.payload_limit(Say) == 1000
+            from schemas.camera import Frame
+
+            assert b.payload_limit(Frame) == b.payload_limit(None) == 5000
+            key = keys.feedback_say("demo")
+            sub = b.subscribe(key, Say, Policy.FIFO)
+            raw_key, cb_key = "deixis/demo/test/raw", "deixis/demo/test/callback"
+            raw_sub = b.subscribe_raw(raw_key)
+            calls: list[int] = []
+            b.subscribe_callback(cb_key, lambda raw: calls.append(len(raw.payload)))
+            big = say("x" * 2000)
+
+            async def echo(q: QueryIn) -> Say:
+                return big if q.payload == b"big" else say("ok")
+
+            b.queryable("deixis/demo/test/echo", echo)
+            await asyncio.sleep(0.3)
+            pub = a.publisher(key)
+            pub.put(big)
+            pub.put(say("small"))
+            a.session.put(raw_key, b"\x00" * 6000)
+            a.session.put(raw_key, b"\x00" * 10)
+            a.session.put(cb_key, b"\x00" * 1001)
+            a.session.put(cb_key, b"\x00" * 1000)
+            got = await _collect(sub, 1)
+            assert [g.msg.text for g in got] == ["small"]
+            raws = await _collect(raw_sub, 1)
+            assert [len(r.payload) for r in raws] == [10]
+            assert await b.get("deixis/demo/test/echo", b"\x00" * 1001) == []  # request too big
+            assert len(await a.get("deixis/demo/test/echo", b"small")) == 1
+            assert await a.get("deixis/demo/test/echo", b"big") != []  # 2 kB < 5000 for replies
+            # Replies are taken up to the frame limit: a querier with a smaller one refuses it.
+            small = net.settings("zenoh.max_frame_bytes=1500")
+            c = Node("gamma", small, announce=False)
+            try:
+                await asyncio.sleep(0.3)
+                assert await c.get("deixis/demo/test/echo", b"big") == []
+                assert c.counters.rejected_reasons["too_large"] == 1
+            finally:
+                await c.close()
+            await asyncio.sleep(0.2)
+            assert calls == [1000]
+            assert b.counters.rejected[key] == 1 and b.counters.received[key] == 2
+            assert b.counters.rejected[raw_key] == 1
+            assert b.counters.rejected[cb_key] == 1
+            assert b.counters.rejected["deixis/demo/test/echo"] == 1
+            assert b.counters.rejected_reasons["too_large"] == 4
+        finally:
+            await a.close()
+            await b.close()
+
+    asyncio.run(body())
