@@ -36,6 +36,7 @@ from services.runtime.bridge import (
 from services.runtime.counters import Counters
 from services.runtime.logs import RateLimitedLog
 from services.runtime.manifest import Declared, Manifest, Role
+from services.runtime.memory import Trimmer
 from services.runtime.meters import RateMeter
 from services.runtime.session import open_session
 from services.runtime.shm import ShmWriter
@@ -153,6 +154,7 @@ class Node:
             logging.getLogger(service), settings.log.bad_input_interval_s
         )
         self._declared: list[_Undeclarable] = []
+        self._trimmer = Trimmer(self.loop)
         self.manifest = manifest
         #: Every distinct declaration so far, in order -> whether the manifest has it.
         self.declarations: dict[Declared, bool] = {}
@@ -197,6 +199,8 @@ class Node:
         """A bad message: count it per key and reason, log once per kind and key, move on."""
         self.counters.reject(key, err.kind)
         self._bad_log.warn(err.kind, key, err.detail)
+        if err.kind == "too_large":
+            self._trimmer.soon()  # what Zenoh reassembled for it goes back to the OS
 
     def reject_kind(self, key: str, kind: str, detail: str) -> None:
         self.reject(key, DecodeError(kind, detail))
@@ -532,6 +536,7 @@ class Node:
             return
         self._closed = True
         self.state = "stopping"
+        self._trimmer.cancel()
         for task in list(self._queries):
             task.cancel()
         if self._queries:

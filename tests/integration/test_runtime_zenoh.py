@@ -222,3 +222,19 @@ def test_a_payload_over_the_limit_is_counted_too_large_on_every_receive_path(
             await b.close()
 
     asyncio.run(body())
+
+
+def test_a_flood_of_too_large_payloads_trims_the_heap_once_per_delay() -> None:
+    """The trim after oversized payloads is coalesced: a flood costs one malloc_trim, not one each."""
+    from services.runtime.memory import _TRIM, Trimmer
+
+    async def body() -> int:
+        t = Trimmer(asyncio.get_running_loop(), delay_s=0.05)
+        for _ in range(100):
+            t.soon()
+        await asyncio.sleep(0.2)
+        t.soon()
+        await asyncio.sleep(0.2)
+        return t.trims
+
+    assert asyncio.run(body()) == (2 if _TRIM is not None else 0)

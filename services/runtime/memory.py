@@ -1,0 +1,63 @@
+"""Hand freed heap pages back to the OS after an oversized payload, on glibc.
+
+Zenoh reassembles a large payload on its own threads, in buffers of glibc's per-thread arenas;
+once it is dropped, the pages stay in the arena (counted in RSS) until something trims them. A
+flood of 30 MB payloads would otherwise leave each receiving service tens of MB larger. Elsewhere
+(musl, macOS) there is no `malloc_trim` and this does nothing.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import ctypes
+import ctypes.util
+import logging
+from collections.abc import Callable
+
+log = logging.getLogger(__name__)
+
+
+def _malloc_trim() -> Callable[[], None] | None:
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name)
+        trim = libc.malloc_trim
+    except (OSError, AttributeError, TypeError):
+        return None
+    trim.argtypes = [ctypes.c_size_t]
+    trim.restype = ctypes.c_int
+
+    def run() -> None:
+        trim(0)  # 0: keep no padding at the top of the main heap; every arena is trimmed
+
+    return run
+
+
+_TRIM = _malloc_trim()
+
+
+class Trimmer:
+    """`soon()` asks for one trim `delay_s` later; more asks meanwhile join it (a flood trims
+    once per delay, after Zenoh has let go of the payloads)."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, delay_s: float = 0.5) -> None:
+        self._loop = loop
+        self._delay_s = delay_s
+        self._pending: asyncio.TimerHandle | None = None
+        self.trims = 0
+
+    def soon(self) -> None:
+        if _TRIM is None or self._pending is not None:
+            return
+        self._pending = self._loop.call_later(self._delay_s, self._run)
+
+    def _run(self) -> None:
+        self._pending = None
+        if _TRIM is not None:
+            _TRIM()
+            self.trims += 1
+
+    def cancel(self) -> None:
+        if self._pending is not None:
+            self._pending.cancel()
+            self._pending = None
