@@ -24,6 +24,10 @@ MSGPACK_MIME = "application/msgpack"
 UNSPECIFIED_MIMES = frozenset({"", "zenoh/bytes", "application/octet-stream"})
 
 M = TypeVar("M", bound=Message)
+#: Deepest nesting of maps and lists a payload may have (the deepest message, a goal's feedback
+#: envelope, has 5): deeper ones are refused before validation, whose error reports would
+#: otherwise recurse through them and overflow the stack, at a depth that varies with the caller.
+MAX_DEPTH = 32
 
 
 class DecodeError(ValueError):
@@ -131,10 +135,28 @@ def decode(payload: bytes, cls: type[M], encoding: str | None = None) -> M:
     data = unpackb(payload, views=bool(blob_layout(cls)))
     if not isinstance(data, dict):
         raise DecodeError("wrong_schema", f"expected a map, got {type(data).__name__}")
+    if too_deep(data, MAX_DEPTH):
+        raise DecodeError("invalid", f"nested deeper than {MAX_DEPTH} maps and lists")
     try:
         return cls.model_validate(data)
     except ValidationError as exc:
         raise DecodeError(_kind_of(exc), _summary(exc)) from exc
+    except RecursionError as exc:  # not expected below MAX_DEPTH; still a bad payload
+        raise DecodeError("invalid", "too deep to validate") from exc
+
+
+def too_deep(data: Any, limit: int) -> bool:
+    """Whether maps and lists nest more than `limit` deep (iterative: no recursion to overflow)."""
+    stack: list[tuple[Any, int]] = [(data, 1)]
+    while stack:
+        value, depth = stack.pop()
+        if depth > limit:
+            return True
+        if isinstance(value, dict):
+            stack.extend((v, depth + 1) for v in value.values() if isinstance(v, dict | list))
+        elif isinstance(value, list):
+            stack.extend((v, depth + 1) for v in value if isinstance(v, dict | list))
+    return False
 
 
 def _kind_of(exc: ValidationError) -> str:

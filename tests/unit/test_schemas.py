@@ -162,3 +162,29 @@ def test_keypoints_must_belong_to_the_layout() -> None:
         People2D.model_validate({**data, "layout": "blazepose33"})
     with pytest.raises(ValidationError, match="layout"):
         People2D.model_validate({**data, "layout": "openpose18"})
+
+
+def test_nesting_1000_deep_in_a_field_is_invalid_at_any_stack_depth() -> None:
+    """Found by the fuzz test: a 1000-deep list in an enum field made pydantic's error report
+    recurse past the stack limit when decoding ran deep in the event loop (a RecursionError, not
+    counted). The nesting is now refused before validation, however deep the caller is."""
+    from schemas.action import GoalStatusArray
+
+    good = next(m for m in example_messages() if isinstance(m, GoalStatusArray))
+    data = msgpack.unpackb(encode(good)[0])
+    hole = "\x00hole\x00"
+    data["statuses"][0]["status"] = hole
+    payload = msgpack.packb(data).replace(msgpack.packb(hole), b"\x91" * 1000 + b"\xc0")
+
+    def at_depth(n: int) -> DecodeError:
+        if n:
+            return at_depth(n - 1)
+        with pytest.raises(DecodeError) as err:
+            decode(payload, GoalStatusArray)
+        return err.value
+
+    for depth in (0, 200, 600):
+        err = at_depth(depth)
+        assert err.kind == "invalid" and "nested deeper" in err.detail, err
+    ok = msgpack.unpackb(encode(good)[0])
+    assert decode(msgpack.packb(ok), GoalStatusArray) == good
