@@ -10,8 +10,15 @@ import sys
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import settings as hypothesis_settings
 
 from tests.helpers.net import Net, free_port
+
+# `ci` (the default) keeps hypothesis's own defaults; `--hypothesis-profile deep` runs ten times
+# the examples, and the fuzz test (tests/integration/test_fuzz.py) 10,000 messages per key.
+hypothesis_settings.register_profile("ci")
+hypothesis_settings.register_profile("deep", max_examples=1000)
+hypothesis_settings.load_profile("ci")
 
 
 @pytest.fixture
