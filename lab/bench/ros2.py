@@ -1,9 +1,11 @@
 """`deixis bench ros2`: what the ROS 2 node adds to a pointed point's way to a subscriber.
 
-The ros2 service runs as a real process around the benchmark's hub; this process puts a
-PointedPoint on the pointer key 30 times a second and, on one subscriber session, stamps both the
-PointedPoint and the PointStamped the node makes of it (matched by the header stamp). The added
-latency is the PointStamped's arrival minus the PointedPoint's: decode, convert, CDR, put, one hop.
+The ros2 service runs as a real process around the benchmark's hub. A publisher session (the
+pointer's stand-in) puts a PointedPoint on the pointer key 30 times a second; a second session,
+the subscriber, stamps both the PointedPoint and the PointStamped the node makes of it (matched by
+the header stamp). Both reach the subscriber over the network, as they would a ROS user's PC, so
+the added latency (the PointStamped's arrival minus the PointedPoint's) is what the node puts on
+the pipeline: its decode, convert, CDR, put and the one hop more.
 """
 
 from __future__ import annotations
@@ -54,6 +56,8 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
     cell = LocalCell(s, args.cell, list(args.overrides), args.log_level, echo=False)
     cell.open_hub()
     session = open_session(s.zenoh)
+    #: A session apart from the subscriber's: its points travel the network, like the pointer's.
+    pub_session = open_session(s.zenoh)
     deixis_key = keys.pointer_hand(s.cell, s.camera.id, "right")
     ros_topic = resolve(f"{s.ros2.topics.pointed}/right/camera", s.ros2.namespace)
     ros_key = topic_key(s.ros2.domain_id, ros_topic, t.ros_type(t.POINT_STAMPED))
@@ -79,7 +83,7 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
         session.declare_subscriber(ros_key, on_ros),
         session.declare_subscriber(keys.status_all(s.cell), on_status),
     ]
-    pub = session.declare_publisher(deixis_key)
+    pub = pub_session.declare_publisher(deixis_key)
     await cell.start(["ros2"])
     try:
         deadline = time.monotonic() + START_TIMEOUT_S
@@ -107,6 +111,7 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
         pub.undeclare()  # type: ignore[no-untyped-call]
         await cell.stop()
         session.close()  # type: ignore[no-untyped-call]
+        pub_session.close()  # type: ignore[no-untyped-call]
         cell.close_hub()
     added = [(got_ros[k] - got_deixis[k]) * 1000.0 for k in got_ros if k in got_deixis]
     ros2 = status.get("ros2")
