@@ -59,6 +59,7 @@ COMMANDS: tuple[Command, ...] = (
         "a Zenoh router for PCs without zenohd (Python session)",
         log_level="WARNING",
     ),
+    Command("certs", "cli.certs_cmd", "make the cell CA and mutual-TLS certificates"),
     Command(
         "install-units",
         "cli.units",
@@ -72,6 +73,9 @@ COMMANDS: tuple[Command, ...] = (
     ),
     Command("bench", "cli.bench_cmd", "measure the live pipeline (no WHAT: all)"),
     Command("view", "cli.view_cmd", "a Foxglove live view of the cell (WebSocket server)"),
+    Command("record", "cli.record_cmd", "record every Zenoh key of the cell (or KEYEXPRs) to MCAP"),
+    Command("replay", "cli.replay_cmd", "put a recording back on its Zenoh keys, on time"),
+    Command("export", "cli.export_cmd", "convert a recording for ROS 2 users (a rosbag2 bag)"),
 )
 BY_NAME = {c.name: c for c in COMMANDS}
 

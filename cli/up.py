@@ -3,25 +3,34 @@
 The hub is a router-mode session in this process, listening on `zenoh.hub`; services and other
 commands (`deixis echo`, a plain zenoh-python session) connect to that endpoint, so nothing but
 loopback is used and no router binary is needed.
+
+It supervises: a service that dies is restarted with backoff (0.5 s doubling to 8 s), and one
+that cannot start (exit 2 or 3, or dying right at each start) stops the cell with a non-zero
+exit, unless `--keep-going` runs the rest without it.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import logging
+import os
 import signal
 import sys
 import time
 from collections import defaultdict
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import zenoh
 
 from cli.args import positive
+from cli.record_cmd import bad_arguments
 from cli.task_judge import TaskJudge, watch_tasks
 from cli.truth_errors import TruthErrors
+from cli.view_extra import missing_view
 from schemas import keys
 from schemas.base import Hand
 from schemas.jsonview import dumps
@@ -29,12 +38,16 @@ from schemas.pointer import PointedPoint
 from schemas.pose import People2D
 from schemas.sim import SimTruth
 from schemas.workspace import Workspace
-from services.launch import LocalCell
+from services.launch import Child, LocalCell, die_with_parent
+from services.recorder.child import READY_TEXT, record_command
 from services.runtime.bridge import Policy
 from services.runtime.node import Node
 from settings import Settings
 
 log = logging.getLogger("deixis.up")
+#: How long `--record` waits for the recorder to subscribe, and for it to finish its file.
+RECORDER_START_S = 20.0
+RECORDER_STOP_S = 60.0
 
 
 class PoseSummary:
@@ -73,8 +86,16 @@ class UpRun:
         self.settings = settings
         self.args = args
         self.cell = LocalCell(
-            settings, args.cell, args.overrides, args.log_level, echo=not (args.quiet or args.json)
+            settings,
+            args.cell,
+            args.overrides,
+            args.log_level,
+            echo=not (args.quiet or args.json),
+            supervise=True,
+            on_give_up=self._gave_up,
         )
+        self.stop = asyncio.Event()
+        self.cannot_start: list[str] = []
         self.counts: defaultdict[str, int] = defaultdict(int)
         self.errors = TruthErrors()
         # With several pointer.modes, each mode's own stream is scored on the same frames too.
@@ -89,6 +110,22 @@ class UpRun:
         self.last_truth: SimTruth | None = None
         self.started = time.monotonic()
         self.workspace: dict[str, Any] | None = None
+        self.recorder: asyncio.subprocess.Process | None = None
+        self._recorder_pump: asyncio.Task[None] | None = None
+        self.recording: dict[str, Any] | None = None
+
+    def _gave_up(self, child: Child, why: str) -> None:
+        self.cannot_start.append(child.name)
+        if self.args.keep_going:
+            print(f"deixis up: running on without {child.name} (--keep-going)", file=sys.stderr)
+        else:
+            print(
+                f"deixis up: stopping the cell: {child.name} cannot start ({why}); "
+                "--keep-going runs the rest without it",
+                file=sys.stderr,
+                flush=True,
+            )
+            self.stop.set()
 
     def _count(self, sample: zenoh.Sample) -> None:
         self.counts[str(sample.key_expr)] += 1  # Zenoh thread; a dict increment is GIL-safe
@@ -113,12 +150,21 @@ class UpRun:
             for mode in self.mode_errors
             for hand in ("left", "right")
         ]
-        stop = asyncio.Event()
+        stop = self.stop
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
         if self.args.seconds is not None:
             loop.call_later(self.args.seconds, stop.set)
+        if self.args.record is not None and not await self._start_recorder():
+            await self._stop_recorder()
+            for task in tasks:
+                task.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+            await node.close()
+            counter.undeclare()  # type: ignore[no-untyped-call]
+            self.cell.close_hub()
+            return 1
         await self.cell.start(list(s.services))
         print(
             f"deixis up: cell {s.cell}, services {', '.join(s.services) or '(none)'}; "
@@ -136,6 +182,7 @@ class UpRun:
         progress.cancel()
         self.workspace = await self._workspace_in_use(node)
         await self.cell.stop()
+        await self._stop_recorder()
         for task in tasks:
             task.cancel()
         await asyncio.gather(*tasks, progress, return_exceptions=True)
@@ -147,7 +194,81 @@ class UpRun:
             print(dumps(summary), flush=True)
         else:
             print(self.human(summary), flush=True)
-        return 0 if self.cell.all_exited_cleanly() else 1
+        recorded = self.recording is None or self.recording.get("exit_code") == 0
+        if self.cannot_start and not self.args.keep_going:
+            return 1
+        return 0 if self.cell.all_exited_cleanly(self.args.keep_going) and recorded else 1
+
+    async def _start_recorder(self) -> bool:
+        """`deixis record FILE` as a child process (its own GIL and writer thread), started and
+        subscribed before the services so it sees their first samples."""
+        cmd = record_command(
+            self.args.record, self.args.cell, self.args.overrides, self.args.log_level
+        )
+        self.recorder = await asyncio.create_subprocess_exec(
+            *cmd,
+            stdout=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.PIPE,
+            stdin=asyncio.subprocess.DEVNULL,
+            env=dict(os.environ, PYTHONUNBUFFERED="1"),
+            start_new_session=True,  # Ctrl-C reaches us; we stop it after the services
+            preexec_fn=die_with_parent if sys.platform == "linux" else None,
+        )
+        ready = asyncio.Event()
+        self._recorder_pump = asyncio.create_task(self._pump_recorder(ready))
+        waiter = asyncio.create_task(ready.wait())
+        exited = asyncio.create_task(self.recorder.wait())
+        await asyncio.wait(
+            {waiter, exited}, timeout=RECORDER_START_S, return_when=asyncio.FIRST_COMPLETED
+        )
+        waiter.cancel()
+        exited.cancel()
+        if not ready.is_set():
+            print(f"deixis up: the recorder did not start ({self.args.record})", file=sys.stderr)
+            return False
+        return True
+
+    async def _pump_recorder(self, ready: asyncio.Event) -> None:
+        assert self.recorder is not None and self.recorder.stderr is not None
+        async for raw in self.recorder.stderr:
+            line = raw.decode(errors="replace").rstrip()
+            if line.startswith(READY_TEXT):
+                ready.set()
+            if (
+                not (self.args.quiet or self.args.json)
+                or " ERROR " in line
+                or "deixis record: " in line
+            ):
+                print(f"[record] {line}", file=sys.stderr, flush=True)
+
+    async def _stop_recorder(self) -> None:
+        """SIGINT the recorder once the services stopped; it finishes the file and reports."""
+        proc = self.recorder
+        if proc is None:
+            return
+        if proc.returncode is None:
+            proc.send_signal(signal.SIGINT)
+        assert proc.stdout is not None
+        try:
+            out = await asyncio.wait_for(proc.stdout.read(), RECORDER_STOP_S)
+            code = await asyncio.wait_for(proc.wait(), RECORDER_STOP_S)
+        except TimeoutError:
+            print("deixis up: the recorder did not finish in time; killing it", file=sys.stderr)
+            proc.kill()
+            out, code = b"", await proc.wait()
+        if self._recorder_pump is not None:
+            await asyncio.gather(self._recorder_pump, return_exceptions=True)
+        lines = [line for line in out.decode(errors="replace").splitlines() if line.strip()]
+        report: dict[str, Any] = {"file": self.args.record, "exit_code": code}
+        if lines:
+            try:
+                found = json.loads(lines[-1])
+            except ValueError:
+                found = {}
+            for name in ("messages", "payload_mb", "file_mb", "dropped", "queue_max", "error"):
+                if name in found:
+                    report[name] = found[name]
+        self.recording = report
 
     async def _workspace_in_use(self, node: Node) -> dict[str, Any] | None:
         """The workspace the services answer with (source: sim, cell, aruco, web, file)."""
@@ -209,7 +330,12 @@ class UpRun:
     def summary(self) -> dict[str, Any]:
         return {
             "services": {
-                name: {"pid": c.proc.pid, "exit_code": c.exit_code}
+                name: {
+                    "pid": c.proc.pid,
+                    "exit_code": c.exit_code,
+                    "restarts": c.restarts.count,
+                    "cannot_start": c.gave_up or None,
+                }
                 for name, c in self.cell.children.items()
             },
             "messages": dict(sorted(self.counts.items())),
@@ -223,13 +349,18 @@ class UpRun:
             "pose": self.pose.summary(),
             "tasks": self.tasks.summary(),
             "seconds": round(time.monotonic() - self.started, 2),
+            **({"record": self.recording} if self.recording is not None else {}),
         }
 
     @staticmethod
     def human(summary: dict[str, Any]) -> str:
         lines = ["deixis up summary:"]
         for name, st in summary["services"].items():
-            lines.append(f"  {name:10s} pid {st['pid']:7d} exit {st['exit_code']}")
+            lines.append(
+                f"  {name:10s} pid {st['pid']:7d} exit {st['exit_code']}"
+                + (f", restarted {st['restarts']}x" if st["restarts"] else "")
+                + (f", cannot start: {st['cannot_start']}" if st["cannot_start"] else "")
+            )
         for hand, st in summary["pointer"].items():
             if st["mean_error_m"] is not None:
                 lines.append(
@@ -247,6 +378,13 @@ class UpRun:
 
 
 def run_up(settings: Settings, args: argparse.Namespace) -> int:
+    if args.record is not None:
+        if missing_view("deixis up --record"):
+            return 2
+        wrong = bad_arguments(Path(args.record), [])
+        if wrong is not None:
+            print(f"deixis up: --record: {wrong}", file=sys.stderr)
+            return 2
     return asyncio.run(UpRun(settings, args).run())
 
 
@@ -254,6 +392,17 @@ def register(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=positive, default=None, help="stop after this long")
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     p.add_argument("--quiet", action="store_true", help="no periodic progress lines")
+    p.add_argument(
+        "--record",
+        metavar="FILE.mcap",
+        default=None,
+        help="record every key of the cell to FILE.mcap meanwhile (as deixis record)",
+    )
+    p.add_argument(
+        "--keep-going",
+        action="store_true",
+        help="run on without a service that cannot start (default: stop the cell, exit 1)",
+    )
 
 
 run = run_up

@@ -26,7 +26,6 @@ from services.camera.table import SourceTable
 from services.runtime.bridge import off_loop
 from services.runtime.images import depth_image, rgb_image
 from services.runtime.lifecycle import ServiceFatal
-from services.runtime.meters import RateMeter
 from services.runtime.node import Node, QueryIn
 from settings import Settings
 
@@ -50,6 +49,12 @@ def make_source(settings: Settings) -> FrameSource:
             rs.reconnect_initial_s,
             rs.reconnect_max_s,
         )
+    if cam.source == "mcap":
+        from services.camera.sources.mcap import McapSource
+
+        if not cam.mcap.path:
+            raise ServiceFatal("camera.source = mcap needs camera.mcap.path (a deixis recording)")
+        return McapSource(cam.mcap.path, cam.id, cam.mcap.realtime, cam.mcap.loop)
     from services.camera.sources.playback import PlaybackSource
 
     if not cam.playback.path:
@@ -199,7 +204,7 @@ async def main(node: Node) -> None:
         frame_pub.put_threadsafe(frame)
         return capture
 
-    rate = RateMeter()
+    rate = node.rate_meter("fps")
     skipped = 0
     start = time.monotonic()
     seq = 0
@@ -247,7 +252,7 @@ async def main(node: Node) -> None:
                 session.advance(seq / cam.fps)
             seq += 1
             rate.tick()
-            node.metrics.update(fps=rate.rate(), frames=seq, skipped=skipped)
+            node.metrics.update(frames=seq, skipped=skipped)
             if isinstance(source, FaultySource):
                 node.metrics.update({f"fault_{k}": float(v) for k, v in source.injected.items()})
     finally:

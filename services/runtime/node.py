@@ -22,7 +22,7 @@ import zenoh
 
 from schemas import keys
 from schemas.base import Message
-from schemas.codec import DecodeError, decode, encode
+from schemas.codec import DecodeError, blob_layout, decode, encode
 from schemas.status import ServiceStatus
 from services.runtime.bridge import (
     Policy,
@@ -32,12 +32,16 @@ from services.runtime.bridge import (
     Subscription,
     call_soon,
     decoder,
+    too_large,
 )
 from services.runtime.counters import Counters
 from services.runtime.logs import RateLimitedLog
 from services.runtime.manifest import Declared, Manifest, Role
+from services.runtime.memory import Trimmer
+from services.runtime.meters import RateMeter
 from services.runtime.session import open_session
 from services.runtime.shm import ShmWriter
+from services.runtime.staleness import Staleness, describe
 from settings import Settings
 
 M = TypeVar("M", bound=Message)
@@ -141,13 +145,21 @@ class Node:
         self.loop = asyncio.get_running_loop()
         self.counters = Counters()
         self.metrics: dict[str, float] = {}
+        #: Rates reported as metrics at each status, so they fall when the events stop.
+        self.rates: dict[str, RateMeter] = {}
         self.state = "starting"
         self.detail = ""
+        #: The manifest's required streams (`KeyUse.stream`) and the ones silent too long now.
+        self.inputs = Staleness(
+            settings.health.stale_after_s(settings.camera.fps), settings.health.stale_periods
+        )
+        self.stale: dict[str, float] = {}
         self.started = time.monotonic()
         self._bad_log = RateLimitedLog(
             logging.getLogger(service), settings.log.bad_input_interval_s
         )
         self._declared: list[_Undeclarable] = []
+        self._trimmer = Trimmer(self.loop)
         self.manifest = manifest
         #: Every distinct declaration so far, in order -> whether the manifest has it.
         self.declarations: dict[Declared, bool] = {}
@@ -194,12 +206,39 @@ class Node:
         """A bad message: count it per key and reason, log once per kind and key, move on."""
         self.counters.reject(key, err.kind)
         self._bad_log.warn(err.kind, key, err.detail)
+        if err.kind == "too_large":
+            self._trimmer.soon()  # what Zenoh reassembled for it goes back to the OS
 
     def reject_kind(self, key: str, kind: str, detail: str) -> None:
         self.reject(key, DecodeError(kind, detail))
 
     def drop(self, key: str, count: int = 1) -> None:
         self.counters.dropped[key] += count
+
+    def rate_meter(self, name: str) -> RateMeter:
+        """A rate reported as `metrics[name]`, computed at each status (0 once events stop)."""
+        return self.rates.setdefault(name, RateMeter())
+
+    def check_inputs(self, now: float | None = None) -> dict[str, float]:
+        """running <-> degraded as the required streams go silent and come back (logged once
+        each way); the stale ones go into the status."""
+        self.stale = self.inputs.stale(now)
+        if self.stale and self.state == "running":
+            self.state = "degraded"
+            log.warning("%s degraded: %s", self.service, describe(self.stale))
+        elif not self.stale and self.state == "degraded":
+            self.state = "running"
+            log.info("%s running again: its inputs flow", self.service)
+        return self.stale
+
+    def payload_limit(self, cls: type[Message] | None) -> int:
+        """The largest payload taken for `cls`: a frame's size for messages carrying images and
+        for raw payloads (JPEGs, anything), `zenoh.max_payload_bytes` for every other message,
+        whose fields are numbers, names and short lists."""
+        z = self.settings.zenoh
+        if cls is None or blob_layout(cls):
+            return z.frame_limit(self.settings.camera.width, self.settings.camera.height)
+        return z.max_payload_bytes
 
     # --- declarations ---------------------------------------------------------------------------
 
@@ -245,35 +284,58 @@ class Node:
     ) -> Subscription[M]:
         """Validated messages; bad ones are counted, logged and skipped as they arrive."""
         self.note("subscribe", key_expr, message=cls, policy=policy, queue=_size(policy, maxsize))
+        self._watch_stream(
+            Declared("subscribe", key_expr, cls.schema_name, policy, _size(policy, maxsize))
+        )
 
         def received(key: str) -> None:
             self.counters.received[key] += 1
+            self.inputs.seen(key_expr)
 
         def bad(key: str, err: DecodeError) -> None:
             self.counters.received[key] += 1
             self.reject(key, err)
 
-        queue = RawQueue(self.loop, policy, maxsize, self.drop, decoder(cls, bad, received))
+        convert = decoder(cls, bad, received)
+        limit = self.payload_limit(cls)
+        queue = RawQueue(self.loop, policy, maxsize, self.drop, convert, limit, bad)
         self._queues.add(queue)
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
         return Subscription(queue, lambda: self._undeclare(zsub), on_iterate=self.ready)
 
+    def _watch_stream(self, d: Declared) -> None:
+        """Watch a subscription for staleness when the manifest marks it a required stream."""
+        if self.manifest is None:
+            return
+        use = self.manifest.match(d, self.cell, self.settings)
+        if use is not None and use.stream:
+            self.inputs.watch(d.key)
+
     def subscribe_raw(
         self, key_expr: str, policy: Policy = Policy.FIFO, maxsize: int = 1024
     ) -> RawSubscription:
         self.note("subscribe", key_expr, policy=policy, queue=_size(policy, maxsize))
-        queue: RawQueue[RawSample] = RawQueue(self.loop, policy, maxsize, self.drop, _as_is)
+        limit = self.payload_limit(None)
+        queue: RawQueue[RawSample] = RawQueue(
+            self.loop, policy, maxsize, self.drop, _as_is, limit, self.reject
+        )
         self._queues.add(queue)
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
         return RawSubscription(queue, lambda: self._undeclare(zsub))
 
     def subscribe_callback(self, key_expr: str, callback: Callable[[RawSample], None]) -> None:
-        """Run `callback` on the loop for every sample, no queue (for small control streams)."""
+        """Run `callback` on the loop for every sample, no queue (for small control streams:
+        `zenoh.max_payload_bytes` at most, a bigger one is counted too_large)."""
         self.note("subscribe", key_expr)
+        limit = self.settings.zenoh.max_payload_bytes
 
         def feed(sample: zenoh.Sample) -> None:
+            err = too_large(sample.payload, limit)
+            if err is not None:
+                call_soon(self.loop, self.reject, str(sample.key_expr), err)
+                return
             raw = RawSample(
                 str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding), time.time()
             )
@@ -284,8 +346,13 @@ class Node:
     def queryable(self, key_expr: str, handler: QueryHandler) -> None:
         """Answer queries on the loop; the handler returns a message, None (no reply) or raises."""
         self.note("serve", key_expr)
+        limit = self.settings.zenoh.max_payload_bytes
 
         def on_query(query: zenoh.Query) -> None:
+            err = too_large(query.payload, limit)
+            if err is not None:
+                call_soon(self.loop, self._refuse, query, str(query.key_expr), err)
+                return
             payload = query.payload.to_bytes() if query.payload is not None else b""
             encoding = str(query.encoding) if query.encoding is not None else ""
             item = QueryIn(str(query.key_expr), str(query.parameters), payload, encoding)
@@ -293,6 +360,14 @@ class Node:
 
         qable = self.session.declare_queryable(key_expr, on_query)
         self._declared.append(qable)
+
+    def _refuse(self, query: zenoh.Query, key: str, err: DecodeError) -> None:
+        """A request over the size limit: counted, answered with an error, never copied."""
+        self.reject(key, err)
+        try:
+            query.reply_err(f"{err.kind}: {err.detail}".encode())
+        finally:
+            query.drop()  # type: ignore[no-untyped-call]
 
     def _start_query(self, query: zenoh.Query, item: QueryIn, handler: QueryHandler) -> None:
         task = self.loop.create_task(self._answer(query, item, handler))
@@ -334,10 +409,15 @@ class Node:
         self.note("query", selector.split("?", 1)[0])
         done: asyncio.Future[list[RawSample]] = self.loop.create_future()
         replies: list[RawSample] = []
+        limit = self.payload_limit(None)
 
         def on_reply(reply: zenoh.Reply) -> None:
             if reply.ok is not None:
                 sample = reply.ok
+                big = too_large(sample.payload, limit)
+                if big is not None:
+                    call_soon(self.loop, self.reject, str(sample.key_expr), big)
+                    return
                 raw = RawSample(
                     str(sample.key_expr),
                     sample.payload.to_bytes(),
@@ -436,6 +516,9 @@ class Node:
 
     def status(self) -> ServiceStatus:
         c = self.counters
+        for name, meter in self.rates.items():
+            self.metrics[name] = meter.rate()
+        detail = "; ".join(d for d in (describe(self.stale), self.detail) if d)
         return ServiceStatus(
             service=self.service,
             instance=self.instance,
@@ -448,7 +531,8 @@ class Node:
             dropped=dict(c.dropped),
             published=dict(c.published),
             metrics={**{k: float(v) for k, v in self.metrics.items()}, **self.queue_depths()},
-            detail=self.detail,
+            detail=detail,
+            stale={k: round(v, 3) for k, v in self.stale.items()},
         )
 
     def publish_status(self) -> None:
@@ -469,6 +553,7 @@ class Node:
             return
         self._closed = True
         self.state = "stopping"
+        self._trimmer.cancel()
         for task in list(self._queries):
             task.cancel()
         if self._queries:
