@@ -13,6 +13,7 @@ import logging
 import os
 import time
 import uuid
+import weakref
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
@@ -85,8 +86,12 @@ class Publisher:
     def put_threadsafe(self, msg: Message) -> None:
         """`put` from a worker thread (a capture thread publishes as soon as it has a frame,
         without waiting for the loop); the note and the count are made on the loop."""
-        self._send(*encode(msg))
-        call_soon(self._node.loop, self._sent_from_thread, type(msg))
+        self.put_raw_threadsafe(*encode(msg), type(msg))
+
+    def put_raw_threadsafe(self, payload: bytes, encoding: str, cls: type[Message]) -> None:
+        """An encoded `cls` message from a worker thread (`put_threadsafe` without encoding)."""
+        self._send(payload, encoding)
+        call_soon(self._node.loop, self._sent_from_thread, cls)
 
     def _note(self, cls: type[Message]) -> None:
         if not self._typed:  # the message type is known from the first put
@@ -159,6 +164,8 @@ class Node:
         #: Every distinct declaration so far, in order -> whether the manifest has it.
         self.declarations: dict[Declared, bool] = {}
         self._queries: set[asyncio.Task[None]] = set()
+        #: The subscription queues alive now, for their depths in the status metrics.
+        self._queues: weakref.WeakSet[RawQueue[Any]] = weakref.WeakSet()
         self.session: zenoh.Session = (
             session if session is not None else open_session(settings.zenoh, tool=not announce)
         )
@@ -292,6 +299,7 @@ class Node:
         convert = decoder(cls, bad, received)
         limit = self.payload_limit(cls)
         queue = RawQueue(self.loop, policy, maxsize, self.drop, convert, limit, bad)
+        self._queues.add(queue)
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
         return Subscription(queue, lambda: self._undeclare(zsub), on_iterate=self.ready)
@@ -312,6 +320,7 @@ class Node:
         queue: RawQueue[RawSample] = RawQueue(
             self.loop, policy, maxsize, self.drop, _as_is, limit, self.reject
         )
+        self._queues.add(queue)
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
         return RawSubscription(queue, lambda: self._undeclare(zsub))
@@ -497,6 +506,14 @@ class Node:
 
     # --- status ---------------------------------------------------------------------------------
 
+    def queue_depths(self) -> dict[str, float]:
+        """The deepest subscription queue and all of them together (a soak watches them grow)."""
+        depths = [q.pending() for q in list(self._queues)]
+        return {
+            "queue_depth_max": float(max(depths, default=0)),
+            "queue_depth_total": float(sum(depths)),
+        }
+
     def status(self) -> ServiceStatus:
         c = self.counters
         for name, meter in self.rates.items():
@@ -513,7 +530,7 @@ class Node:
             rejected_reasons=dict(c.rejected_reasons),
             dropped=dict(c.dropped),
             published=dict(c.published),
-            metrics={k: float(v) for k, v in self.metrics.items()},
+            metrics={**{k: float(v) for k, v in self.metrics.items()}, **self.queue_depths()},
             detail=detail,
             stale={k: round(v, 3) for k, v in self.stale.items()},
         )
