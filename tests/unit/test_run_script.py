@@ -141,6 +141,15 @@ def test_a_robot_pc_gets_realsense_and_the_lab_only_when_asked(sandbox: Path) ->
         ("evaluate accuracy", "all"),
         ("bench", "all"),
         ("", "realsense"),
+        ("view --port 8765", "realsense view"),
+        ("record demo.mcap", "realsense view"),
+        ("replay demo.mcap --speed max", "realsense view"),
+        ("export demo.mcap --rosbag2 out", "realsense view"),
+        ("run view", "realsense view"),
+        ("run ros2", "realsense ros2"),
+        ("up --seconds 20 --record demo.mcap", "realsense view"),
+        ("up --seconds 20", "realsense"),
+        ("certs --out certs", "certs"),
     ],
 )
 def test_deixis_commands_install_the_lab_only_for_lab_commands(
