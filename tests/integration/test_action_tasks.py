@@ -81,8 +81,12 @@ def cell(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cell]:
             "--set",
             'snap.strategies=["speech-object","speech-location","gesture-place"]',
         ),
+        # A second snap process serves gesture-pick: a second instance needs its own name.
         "gesture": _start(
-            net, logs, "gesture", "snap", "--set", 'snap.strategies=["gesture-pick"]'
+            net,
+            logs,
+            "gesture",
+            *("snap", "--name", "snap-gesture", "--set", 'snap.strategies=["gesture-pick"]'),
         ),
         "orchestrator": _start(
             net,
