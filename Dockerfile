@@ -1,11 +1,12 @@
 # syntax=docker/dockerfile:1
 # deixis services in a container: for a machine with Docker (the project's CI machines run no
 # Docker engine). deploy/docker-compose.yml builds this image and runs every service from it.
-#   docker build -t deixis .              (amd64; on arm64: --build-arg EXTRAS= , no RealSense)
+#   docker build -t deixis .              (amd64; on arm64: --build-arg EXTRAS=view,ros2 , no RealSense)
 #   docker run --rm deixis run camera     (any `deixis` command: the entrypoint is deixis)
 FROM python:3.11-slim-bookworm
 
-ARG EXTRAS=realsense
+# The view and ros2 extras too: compose runs `deixis run view` and `deixis run ros2` from it.
+ARG EXTRAS=realsense,view,ros2
 ENV PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
     PIP_NO_CACHE_DIR=1 \

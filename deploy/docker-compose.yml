@@ -1,5 +1,5 @@
-# deixis on one machine with Docker (a laptop): the Zenoh router and the five services on the
-# simulated cell, each service a Zenoh client of the router. Needs a Docker engine; the
+# deixis on one machine with Docker (a laptop): the Zenoh router and the services on the
+# simulated cell (the five of the pipeline, the Foxglove view on :8765 and the ROS 2 node), each service a Zenoh client of the router. Needs a Docker engine; the
 # project's CI machines have none and only check this file's structure.
 #   docker compose -p deixis -f deploy/docker-compose.yml up --build
 #   docker compose -p deixis -f deploy/docker-compose.yml ps   (health from each ServiceStatus)
@@ -22,7 +22,7 @@ x-deixis: &deixis
   # Your own cell file: mount it over the image's, e.g.
   #   volumes: ["./cells/my-cell.toml:/etc/deixis/cell.toml:ro"]
   # A cell file that is not there stops the service at start with its path in the log.
-  environment:
+  environment: &environment
     DEIXIS_CELL: /etc/deixis/cell.toml
     # Docker networks carry no multicast: the router is named, scouting is off.
     DEIXIS_ZENOH__MODE: client
@@ -86,6 +86,27 @@ services:
     healthcheck:
       <<: *health
       test: ["CMD", "deixis", "health", "orchestrator"]
+
+  # Open ws://localhost:8765 in Foxglove or Lichtblick.
+  view:
+    <<: *deixis
+    command: ["run", "view"]
+    environment:
+      <<: *environment
+      DEIXIS_VIEW__HOST: "0.0.0.0"
+    ports:
+      - "8765:8765"
+    healthcheck:
+      <<: *health
+      test: ["CMD", "deixis", "health", "view"]
+
+  # A ROS 2 Jazzy machine with rmw_zenoh_cpp sees it through zenohd (its router on :7447).
+  ros2:
+    <<: *deixis
+    command: ["run", "ros2"]
+    healthcheck:
+      <<: *health
+      test: ["CMD", "deixis", "health", "ros2"]
 
 networks:
   cell:

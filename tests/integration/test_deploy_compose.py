@@ -23,7 +23,7 @@ from tests.helpers.paths import ROOT
 from tests.helpers.processes import run_deixis
 
 COMPOSE = ROOT / "deploy" / "docker-compose.yml"
-DEIXIS_SERVICES = ("camera", "pose", "pointer", "snap", "orchestrator")
+DEIXIS_SERVICES = ("camera", "pose", "pointer", "snap", "orchestrator", "view", "ros2")
 
 
 def _compose_client() -> list[str] | None:

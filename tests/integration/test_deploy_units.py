@@ -18,7 +18,10 @@ from tests.helpers.processes import run_deixis
 
 pytestmark = pytest.mark.integration
 
-UNITS = [f"deixis-{name}.service" for name in ("camera", "pose", "pointer", "snap", "orchestrator")]
+UNITS = [
+    f"deixis-{name}.service"
+    for name in ("camera", "pose", "pointer", "snap", "orchestrator", "view", "ros2")
+]
 
 
 class _Unit(configparser.RawConfigParser):
