@@ -13,7 +13,7 @@ import zenoh
 
 from schemas import keys
 from schemas.camera import Frame
-from schemas.codec import decode, encode
+from schemas.codec import decode, encode, encoding_of
 from schemas.examples import example_messages
 from schemas.pointer import PointedPoint
 from schemas.status import ServiceStatus
@@ -158,7 +158,7 @@ def test_a_plain_zenoh_session_and_echo_join_a_running_up(net: Net) -> None:
         lines = [json.loads(line) for line in echo.stdout.splitlines()]
         assert len(lines) == 5
         assert all(line["message"]["hand"] == "right" for line in lines)
-        assert lines[0]["encoding"] == "application/msgpack;deixis.PointedPoint/3"
+        assert lines[0]["encoding"] == encoding_of(PointedPoint)
         session = _client(net)
         try:
             got: list[bytes] = []
