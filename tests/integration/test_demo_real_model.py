@@ -23,7 +23,7 @@ def test_demo_with_the_real_model_selects_both_picks(net: Net) -> None:
     result = run_deixis(
         "up",
         "--seconds",
-        "25",
+        "35",  # two picks need ~20 s of the script; slack for a loaded CI box
         "--json",
         "--set",
         "pose.backend=blazepose",  # the env says simulated; --set wins, as the cell file would
