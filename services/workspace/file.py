@@ -47,10 +47,15 @@ def document(model: WorkspaceModel, calibration: dict[str, Any] | None = None) -
 def save_workspace(
     path: str | Path, model: WorkspaceModel, calibration: dict[str, Any] | None = None
 ) -> Path:
-    """Write atomically (temp file + rename), so a watching service never reads half a file."""
+    """Write atomically, so a watching service never reads half a file."""
+    return write_json_atomically(path, document(model, calibration))
+
+
+def write_json_atomically(path: str | Path, doc: dict[str, Any]) -> Path:
+    """JSON to `path` through a temp file and a rename: a reader sees the old file or the new."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(document(model, calibration), indent=2) + "\n"
+    text = json.dumps(doc, indent=2) + "\n"
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:

@@ -10,8 +10,6 @@ invalid frame raises :class:`RobotFrameFileError` with the reason.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +22,7 @@ from pydantic import ValidationError
 from schemas.base import ROBOT_BASE_FRAME, WORKPLANE_FRAME, Point3
 from schemas.robot import RobotFrame, RobotFrameSource
 from services.geometry import GeometryError, RigidFit, RigidTransform
+from services.workspace.file import write_json_atomically
 
 F64 = NDArray[np.float64]
 FORMAT = "deixis.robot/1"
@@ -116,19 +115,8 @@ def document(model: RobotFrameModel, calibration: dict[str, Any] | None = None) 
 def save_robot_frame(
     path: str | Path, model: RobotFrameModel, calibration: dict[str, Any] | None = None
 ) -> Path:
-    """Write atomically (temp file + rename), so a watching service never reads half a file."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(document(model, calibration), indent=2) + "\n"
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
+    """Write atomically, so a watching service never reads half a file."""
+    return write_json_atomically(path, document(model, calibration))
 
 
 def load_robot_frame(path: str | Path) -> RobotFrameModel:
