@@ -12,7 +12,6 @@ from schemas.action import (
 )
 from schemas.interaction import RobotCommand, Say, Transcript
 from schemas.pointer import PointedPoint, PointingConfirmation
-from schemas.robot import RobotFrame
 from schemas.workspace import Workspace
 from services.runtime.manifest import (
     KeyUse,
@@ -21,6 +20,7 @@ from services.runtime.manifest import (
     action_client,
     action_server,
     announced,
+    follows_robot_frame,
 )
 
 MANIFEST = Manifest(
@@ -74,26 +74,7 @@ MANIFEST = Manifest(
             when="pointer.online_correction.enabled",
             note="a gesture pick commanded (grasp) or a spoken yes after it",
         ),
-        KeyUse(
-            "serve",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            note="the robot frame in use, once known",
-        ),
-        KeyUse(
-            "subscribe",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            Policy.FIFO,
-            16,
-            note="a new robot frame from `deixis calibrate robot`",
-        ),
-        KeyUse(
-            "query",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            note="once at start, when robot.file gives none",
-        ),
+        *follows_robot_frame("a new robot frame from `deixis calibrate robot`"),
         *action_server("deixis/{cell}/orchestrator", TaskGoal, TaskFeedback, TaskResult),
         *action_client(
             "deixis/{cell}/snap/{strategy}", SelectionGoal, SelectionFeedback, SelectionResult

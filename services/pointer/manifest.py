@@ -5,9 +5,8 @@ from __future__ import annotations
 from schemas.camera import Frame
 from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset
 from schemas.pose import People2D
-from schemas.robot import RobotFrame
 from schemas.workspace import Workspace
-from services.runtime.manifest import KeyUse, Manifest, Policy, announced
+from services.runtime.manifest import KeyUse, Manifest, Policy, announced, follows_robot_frame
 
 MANIFEST = Manifest(
     "pointer",
@@ -82,26 +81,7 @@ MANIFEST = Manifest(
             when="no workspace.file or workspace.corners",
             note="at start, until one answers",
         ),
-        KeyUse(
-            "serve",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            note="the robot frame in use, once known",
-        ),
-        KeyUse(
-            "subscribe",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            Policy.FIFO,
-            16,
-            note="a new robot frame from `deixis calibrate robot`",
-        ),
-        KeyUse(
-            "query",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            note="once at start, when robot.file gives none",
-        ),
+        *follows_robot_frame("a new robot frame from `deixis calibrate robot`"),
         *announced(),
     ),
 )

@@ -9,9 +9,15 @@ from __future__ import annotations
 from schemas.action import TaskFeedback, TaskGoal, TaskResult
 from schemas.interaction import RobotCommand, Transcript
 from schemas.pointer import PointedPoint
-from schemas.robot import RobotFrame
 from schemas.workspace import Workspace
-from services.runtime.manifest import KeyUse, Manifest, Policy, action_client, announced
+from services.runtime.manifest import (
+    KeyUse,
+    Manifest,
+    Policy,
+    action_client,
+    announced,
+    follows_robot_frame,
+)
 
 MANIFEST = Manifest(
     "ros2",
@@ -49,26 +55,7 @@ MANIFEST = Manifest(
             when="no workspace.file or workspace.corners",
             note="at start, until one answers",
         ),
-        KeyUse(
-            "serve",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            note="the robot frame in use, once known",
-        ),
-        KeyUse(
-            "subscribe",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            Policy.FIFO,
-            16,
-            note="robot-frame points and the robot base on /tf_static",
-        ),
-        KeyUse(
-            "query",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            note="once at start, when robot.file gives none",
-        ),
+        *follows_robot_frame("robot-frame points and the robot base on /tf_static"),
         KeyUse(
             "publish",
             "deixis/{cell}/speech/transcript",

@@ -26,6 +26,7 @@ from schemas.action import (
     ResultResponse,
 )
 from schemas.base import Message
+from schemas.robot import RobotFrame
 from schemas.status import ServiceStatus
 
 
@@ -278,6 +279,26 @@ def announced() -> tuple[KeyUse, ...]:
             "watch_tokens",
             "deixis/{cell}/@alive/{service}/*",
             note="a twin that started at the same moment",
+        ),
+    )
+
+
+def follows_robot_frame(note: str) -> tuple[KeyUse, ...]:
+    """What a service that follows the robot frame live (`LiveRobotFrame`) declares; `note`
+    says what it does with a new frame."""
+    return (
+        KeyUse(
+            "serve",
+            "deixis/{cell}/robot/frame",
+            RobotFrame,
+            note="the robot frame in use, once known",
+        ),
+        KeyUse("subscribe", "deixis/{cell}/robot/frame", RobotFrame, Policy.FIFO, 16, note=note),
+        KeyUse(
+            "query",
+            "deixis/{cell}/robot/frame",
+            RobotFrame,
+            note="once at start, when robot.file gives none",
         ),
     )
 

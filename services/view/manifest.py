@@ -11,9 +11,8 @@ from schemas.action import GoalFeedback, GoalStatusArray, SelectionFeedback, Tas
 from schemas.camera import Frame
 from schemas.interaction import Detections, RobotCommand, Say
 from schemas.pointer import PointedPoint
-from schemas.robot import RobotFrame
 from schemas.workspace import Workspace
-from services.runtime.manifest import KeyUse, Manifest, Policy, announced
+from services.runtime.manifest import KeyUse, Manifest, Policy, announced, follows_robot_frame
 
 MANIFEST = Manifest(
     "view",
@@ -96,26 +95,7 @@ MANIFEST = Manifest(
             note="the commanded target: the winner",
         ),
         KeyUse("subscribe", "deixis/{cell}/feedback/say", Say, Policy.FIFO, 64),
-        KeyUse(
-            "serve",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            note="the robot frame in use, once known",
-        ),
-        KeyUse(
-            "subscribe",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            Policy.FIFO,
-            16,
-            note="the robot base on /tf",
-        ),
-        KeyUse(
-            "query",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            note="once at start, when robot.file gives none",
-        ),
+        *follows_robot_frame("the robot base on /tf"),
         *announced(),
     ),
 )
