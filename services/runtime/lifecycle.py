@@ -107,6 +107,7 @@ async def _serve(
     ready_task = loop.create_task(_ready_then_heartbeat(node, notifier))
     body_task: asyncio.Task[None] = asyncio.ensure_future(body(node))
     stop_task = loop.create_task(stop.wait())
+    recheck_task = loop.create_task(twins.recheck())
     try:
         waits: set[asyncio.Future[Any]] = {body_task, stop_task, twins.conflict}
         await asyncio.wait(waits, return_when=asyncio.FIRST_COMPLETED)
@@ -129,11 +130,11 @@ async def _serve(
     finally:
         node.state = "stopping"
         notifier.stopping(status_line(node))
-        for task in (body_task, stop_task, ready_task):
+        for task in (body_task, stop_task, ready_task, recheck_task):
             task.cancel()
         await asyncio.wait({body_task}, timeout=SHUTDOWN_BUDGET_S / 2)
         status_task.cancel()
-        await asyncio.gather(status_task, ready_task, return_exceptions=True)
+        await asyncio.gather(status_task, ready_task, recheck_task, return_exceptions=True)
         try:
             node.publish_status()  # the last word: final counters
         except Exception as exc:

@@ -209,3 +209,36 @@ def test_of_two_instances_started_together_the_one_sorting_last_leaves(
             await earlier.close()
 
     assert asyncio.run(race()) == (True, False)
+
+
+def test_a_newcomer_whose_start_up_query_missed_the_running_one_leaves_on_the_recheck(
+    net: Net, hub: object
+) -> None:
+    """The start-up query can miss a token when the router answers late (a loaded host). The
+    running instance's token never appears in the newcomer's watch (it was there before), so the
+    recheck after the grace finds it and the newcomer leaves, whichever sorts last; the running
+    one stays."""
+
+    async def missed() -> tuple[str | None, bool]:
+        s = net.settings()
+        running = Node("pose", s, instance="pc-b-200", announce=False)
+        newcomer = Node("pose", s, instance="pc-a-100", announce=False)
+        try:
+            old_watch = TwinWatch(running, refuse=True)
+            old_watch.start()
+            running.liveliness_token(keys.alive(CELL, "pose", running.instance))
+            await asyncio.sleep(TWIN_GRACE_S + 0.5)  # the running one is past its start
+            new_watch = TwinWatch(newcomer, refuse=True)
+            new_watch.start()  # and no start-up query: as if it had timed out empty
+            newcomer.liveliness_token(keys.alive(CELL, "pose", newcomer.instance))
+            await asyncio.wait_for(new_watch.recheck(), TWIN_GRACE_S + 10)
+            await asyncio.sleep(TWIN_GRACE_S + 1.0)  # had the running one left, it would by now
+            text = new_watch.conflict.result() if new_watch.conflict.done() else None
+            return text, old_watch.conflict.done()
+        finally:
+            await newcomer.close()
+            await running.close()
+
+    text, running_left = asyncio.run(missed())
+    assert text is not None and "another pose is running in cell demo (pid 200 on pc-b)" in text
+    assert not running_left
