@@ -104,6 +104,12 @@ def register(p: argparse.ArgumentParser) -> None:
         default=5.0,
         help="RSS slope per service that fails the run, MB/h (default 5)",
     )
+    b.add_argument(
+        "--warmup",
+        type=positive,
+        default=None,
+        help="seconds left out of the RSS fits (default a sixth of the run, at most 300)",
+    )
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
     b = bench.add_parser(
         "tls", help="mutual TLS against TCP: round trips through a router, session open"

@@ -168,7 +168,7 @@ def human(report: dict[str, Any]) -> str:
 async def soak(settings: Settings, args: argparse.Namespace) -> dict[str, Any]:
     s = load_settings(args.cell, args.overrides)
     total_s = args.minutes * 60.0
-    warm = warmup_s(total_s)
+    warm = warmup_s(total_s) if args.warmup is None else min(args.warmup, total_s)
     cell = LocalCell(s, args.cell, args.overrides, args.log_level, echo=False)
     cell.open_hub()
     probe = SoakProbe()

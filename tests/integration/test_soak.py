@@ -1,14 +1,19 @@
 """`deixis bench soak` for 2 minutes on the demo cell's services (the simulated pose backend), a
-gesture-pick goal every 0.3 s and snap keeping results for an hour, so only the count bound on
+gesture-pick goal every 0.25 s and snap keeping results for an hour, so only the count bound on
 the goal history holds it.
 
-What it asserts, and why so loosely where it is loose: the bench exits 0, i.e. no service's
-subscription queue depth climbs from the first quarter of the run to the last, and no RSS slope
-after the 20 s warm-up is above 600 MB/h (over two minutes a slope is mostly allocator noise; a
-leak of 5 kB per frame at 30 fps would still exceed it; the 60-minute figure in the README is
-the real test of the 5 MB/h target). Strictly: snap's gesture-pick server kept exactly
-MAX_KEPT_RESULTS finished goals at most though it was sent more, every subscription queue stayed within its bound, and no service gained more
-than 8 file descriptors.
+What it asserts strictly: snap's gesture-pick server kept exactly MAX_KEPT_RESULTS finished
+goals at most though it was sent more, no subscription queue depth climbed from the first
+quarter of the run to the last, every queue stayed within its bound, no service died, and none
+gained more than 8 file descriptors.
+
+What it asserts loosely, and why: no RSS slope after a 40 s warm-up above 6000 MB/h. A slope
+over a minute or two is not a leak measurement: on a loaded CI host the camera's RSS was still
+climbing towards its plateau (Zenoh's send buffers and the shared-memory pool filling, 300 ->
+340 MB between minutes 1 and 2, 2400 MB/h) where an idle run is flat after 20 s, and the
+60-minute soak at a load of 12-21 has it at 2.4 MB/h. The bound still fails a leak of 55 kB a
+frame at 30 fps, a leaked colour frame copy (0.9 MB a frame) many times over. The 5 MB/h target
+is the 60-minute figure in the README.
 """
 
 from __future__ import annotations
@@ -22,16 +27,18 @@ from tests.helpers.processes import last_json_line, run_deixis
 pytestmark = pytest.mark.integration
 
 
-def test_a_two_minute_soak_grows_nothing(net: Net) -> None:
+def test_a_short_soak_keeps_goals_queues_and_fds_bounded(net: Net) -> None:
     result = run_deixis(
         "bench",
         "soak",
         "--minutes",
         "2",
+        "--warmup",
+        "40",
         "--goal-every",
-        "0.3",
+        "0.25",
         "--max-slope",
-        "600",
+        "6000",
         "--json",
         "--set",
         "snap.keep_results_s=3600",
@@ -40,7 +47,7 @@ def test_a_two_minute_soak_grows_nothing(net: Net) -> None:
     )
     assert result.returncode == 0, result.stderr[-3000:]
     report = last_json_line(result.stdout)
-    assert report["minutes"] == 2
+    assert report["minutes"] == 2 and report["warmup_s"] == 40
     services = report["services"]
     assert {"camera", "pose", "pointer", "snap", "orchestrator"} <= set(services)
     for name, v in services.items():
