@@ -11,6 +11,7 @@ the type is seen and refused, by name, instead of silently not matching.
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -60,17 +61,19 @@ class RosPublisher:
         self.gid = gid_of(token)
         self.sequence = 0
         self.published = 0
+        self._lock = threading.Lock()  # the pointed points publish from Zenoh's threads
 
     def publish(self, message: Any, stamp_ns: int | None = None) -> None:
         self.publish_raw(serialize(message, self.type.name), stamp_ns)
 
     def publish_raw(self, payload: bytes, stamp_ns: int | None = None) -> None:
-        """rmw_zenoh numbers a publisher's messages from 1."""
-        self.sequence += 1
+        """rmw_zenoh numbers a publisher's messages from 1, in the order they go out."""
         ts = time.time_ns() if stamp_ns is None else stamp_ns
-        attachment = Attachment(self.sequence, ts, self.gid).encode()
-        self._zpub.put(payload, attachment=attachment)
-        self.published += 1
+        with self._lock:
+            self.sequence += 1
+            attachment = Attachment(self.sequence, ts, self.gid).encode()
+            self._zpub.put(payload, attachment=attachment)
+            self.published += 1
 
 
 class RosGraph:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import threading
 import time
 from typing import Any
 
@@ -26,7 +27,8 @@ from services.ros2.convert import Frames, RobotFrame
 from services.ros2.graph import Received, RosGraph, RosPublisher
 from services.ros2.names import DEFAULT_QOS, TF_STATIC_QOS, NodeName, resolve
 from services.runtime.actions import ActionClient
-from services.runtime.bridge import Policy
+from services.runtime.bridge import Policy, call_soon
+from services.runtime.bridge import Received as Sampled
 from services.runtime.node import Node
 from services.workspace.live import follow
 from services.workspace.model import WorkspaceModel
@@ -61,6 +63,7 @@ class Ros2Node:
         self.workspace: WorkspaceModel | None = None
         self.robot: RobotFrame | None = None
         self._last_markers = 0.0
+        self._markers_lock = threading.Lock()
         self._hands: dict[Hand, PointedPoint] = {}
         self._tasks: set[asyncio.Task[None]] = set()
         topics = self.r.topics
@@ -100,8 +103,12 @@ class Ros2Node:
         return self.graph.publisher(self.fq(topic), type_name, DEFAULT_QOS)
 
     def _published(self, pub: RosPublisher, message: Any, at: float | None = None) -> None:
+        """Publish and count; safe on Zenoh's threads too (the count goes to the loop)."""
         pub.publish(message, None if at is None else int(at * 1e9))
-        self.node.counters.published[pub.key] += 1
+        self.node.count_published(pub.key)
+
+    def _refuse_off_loop(self, key: str, kind: str, detail: str) -> None:
+        call_soon(self.node.loop, self.node.reject_kind, key, kind, detail)
 
     def _refuse(self, key: str, kind: str, detail: str) -> None:
         self.node.reject_kind(key, kind, detail)
@@ -137,31 +144,36 @@ class Ros2Node:
 
     # --- deixis -> ROS --------------------------------------------------------------------------
 
-    def on_point(self, pp: PointedPoint, key: str) -> None:
+    def on_point(self, rx: Sampled[PointedPoint]) -> None:
+        """On Zenoh's thread (the latency of this relay is its product): the frames and the
+        robot frame are read as the loop last set them, whole objects swapped atomically."""
+        pp = rx.msg
+        workspace, robot = self.workspace, self.robot
         try:
-            out = convert.pointed(pp, self.frames, self.robot)
+            out = convert.pointed(pp, self.frames, robot)
         except ValueError as exc:
-            self.node.reject_kind(key, "frame", str(exc))
+            self._refuse_off_loop(rx.key, "frame", str(exc))
             return
         for frame, message in out.items():
             self._published(self.pointed[(pp.hand, frame)], message, pp.frame_stamp)
         self._hands[pp.hand] = pp
-        self.publish_markers(key)
+        self.publish_markers(rx.key, workspace)
 
-    def publish_markers(self, key: str) -> None:
+    def publish_markers(self, key: str, workspace: WorkspaceModel | None) -> None:
         now = time.time()
-        if now - self._last_markers < 1.0 / self.r.markers_hz:
-            self.node.drop(self.markers.key)
-            return
-        self._last_markers = now
+        with self._markers_lock:  # both hands' threads come here
+            if now - self._last_markers < 1.0 / self.r.markers_hz:
+                call_soon(self.node.loop, self.node.drop, self.markers.key)
+                return
+            self._last_markers = now
         markers: list[Any] = []
-        if self.workspace is not None:
-            markers.append(convert.table_marker(self.workspace, self.frames, now))
+        if workspace is not None:
+            markers.append(convert.table_marker(workspace, self.frames, now))
         try:
-            for pp in self._hands.values():
+            for pp in list(self._hands.values()):
                 markers.extend(convert.hand_markers(pp, self.frames, now))
         except ValueError as exc:
-            self.node.reject_kind(key, "frame", str(exc))
+            self._refuse_off_loop(key, "frame", str(exc))
             return
         self._published(self.markers, convert.marker_array(markers))
 
@@ -226,10 +238,9 @@ class Ros2Node:
 
     # --- running --------------------------------------------------------------------------------
 
-    async def points(self, hand: Hand) -> None:
+    def points(self, hand: Hand) -> None:
         key = keys.pointer_hand(self.node.cell, self.frames.camera_id, hand)
-        async for item in self.node.subscribe(key, PointedPoint, Policy.LATEST):
-            self.on_point(item.msg, item.key)
+        self.node.subscribe_in_thread(key, PointedPoint, self.on_point)
 
     async def commands(self) -> None:
         key = keys.robot_command(self.node.cell)
@@ -241,9 +252,9 @@ class Ros2Node:
         await follow(self.node, self.set_workspace)
 
     async def run(self) -> None:
-        await asyncio.gather(
-            *(self.points(hand) for hand in BOTH_HANDS), self.commands(), self.workspaces()
-        )
+        for hand in BOTH_HANDS:
+            self.points(hand)
+        await asyncio.gather(self.commands(), self.workspaces())
 
     async def close(self) -> None:
         for task in list(self._tasks):

@@ -29,6 +29,7 @@ from services.runtime.bridge import (
     RawQueue,
     RawSample,
     RawSubscription,
+    Received,
     Subscription,
     call_soon,
     decoder,
@@ -342,6 +343,53 @@ class Node:
             call_soon(self.loop, callback, raw)
 
         self._declared.append(self.session.declare_subscriber(key_expr, feed))
+
+    def subscribe_in_thread(
+        self, key_expr: str, cls: type[M], handler: Callable[[Received[M]], None]
+    ) -> None:
+        """Decode, validate and run `handler` on Zenoh's receiving thread, off the loop: for a
+        relay whose added latency is what it is judged by (the ROS 2 node), the loop's wake-up
+        and queue hop are most of it. The handler must be thread-safe and must not block; the
+        counting and any reject go to the loop (the counters' only writer), as does a crash of
+        the handler (logged with the key). No queue, so nothing to drop: Zenoh's own delivery
+        order per key is kept. It does not make the node ready: its loop-side work does."""
+        self.note("subscribe", key_expr, message=cls)
+        self._watch_stream(Declared("subscribe", key_expr, cls.schema_name, None, None))
+        limit = self.payload_limit(cls)
+
+        def received(key: str) -> None:
+            self.counters.received[key] += 1
+            self.inputs.seen(key_expr)
+
+        def bad(key: str, err: DecodeError) -> None:
+            self.counters.received[key] += 1
+            self.reject(key, err)
+
+        def feed(sample: zenoh.Sample) -> None:
+            key = str(sample.key_expr)
+            err = too_large(sample.payload, limit)
+            if err is not None:
+                call_soon(self.loop, bad, key, err)
+                return
+            try:
+                msg = decode(sample.payload.to_bytes(), cls, str(sample.encoding))
+            except DecodeError as exc:
+                call_soon(self.loop, bad, key, exc)
+                return
+            try:
+                handler(Received(key, msg, time.time()))
+            except Exception:
+                log.exception("%s: handling a sample on %s failed", self.service, key)
+            call_soon(self.loop, received, key)
+
+        self._declared.append(self.session.declare_subscriber(key_expr, feed))
+
+    def count_published(self, key: str, count: int = 1) -> None:
+        """Count a publication made off the loop (see subscribe_in_thread)."""
+        call_soon(self.loop, self._count_published, key, count)
+
+    def _count_published(self, key: str, count: int) -> None:
+        self.counters.published[key] += count
 
     def queryable(self, key_expr: str, handler: QueryHandler) -> None:
         """Answer queries on the loop; the handler returns a message, None (no reply) or raises."""

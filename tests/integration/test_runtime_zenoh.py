@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import threading
 import time
 from collections.abc import AsyncIterator
 
@@ -16,7 +17,7 @@ from schemas.base import Point3
 from schemas.codec import encode
 from schemas.interaction import Say, Transcript
 from schemas.status import ServiceStatus
-from services.runtime.bridge import Policy
+from services.runtime.bridge import Policy, Received
 from services.runtime.node import Node, QueryIn
 from tests.helpers.net import Net
 
@@ -79,6 +80,47 @@ def test_publish_subscribe_fifo_and_bad_input(net: Net, hub: object) -> None:
             assert b.counters.rejected_reasons["non_finite"] == 1
             assert b.counters.received[key] == 5
             assert a.counters.published[key] == 2
+            raw.undeclare()
+
+    asyncio.run(body())
+
+
+def test_subscribe_in_thread_handles_off_the_loop_and_counts_bad_input_on_it(
+    net: Net, hub: object
+) -> None:
+    """The relay path: good samples reach the handler on a Zenoh thread, not the loop's; bad
+    ones are counted as on a queued subscription; a handler that raises is logged, and the
+    next sample is handled still; off-loop publications are counted on the loop."""
+
+    async def body() -> None:
+        async with _pair(net) as (a, b):
+            key = keys.feedback_say("demo")
+            loop_thread = threading.get_ident()
+            handled: list[tuple[str, int]] = []
+
+            def handler(rx: Received[Say]) -> None:
+                handled.append((rx.msg.text, threading.get_ident()))
+                if rx.msg.text == "boom":
+                    raise RuntimeError("a handler bug")
+                b.count_published("relayed/" + rx.key)
+
+            b.subscribe_in_thread(key, Say, handler)
+            pub = a.publisher(key)
+            await asyncio.sleep(0.3)
+            raw = a.session.declare_publisher(key)
+            pub.put(say("one"))
+            raw.put(b"\xc1 garbage")
+            pub.put(say("boom"))
+            pub.put(say("two"))
+            for _ in range(30):
+                await asyncio.sleep(0.1)
+                if len(handled) == 3 and b.counters.received[key] == 4:
+                    break
+            assert [text for text, _ in handled] == ["one", "boom", "two"]
+            assert all(thread != loop_thread for _, thread in handled)
+            assert b.counters.rejected_reasons["not_msgpack"] == 1
+            assert b.counters.received[key] == 4
+            assert b.counters.published["relayed/" + key] == 2
             raw.undeclare()
 
     asyncio.run(body())
