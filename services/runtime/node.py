@@ -289,6 +289,20 @@ class Node:
             Declared("subscribe", key_expr, cls.schema_name, policy, _size(policy, maxsize))
         )
 
+        received, bad = self._counting(key_expr)
+        convert = decoder(cls, bad, received)
+        limit = self.payload_limit(cls)
+        queue = RawQueue(self.loop, policy, maxsize, self.drop, convert, limit, bad)
+        self._queues.add(queue)
+        zsub = self.session.declare_subscriber(key_expr, queue.feed)
+        self._declared.append(zsub)
+        return Subscription(queue, lambda: self._undeclare(zsub), on_iterate=self.ready)
+
+    def _counting(
+        self, key_expr: str
+    ) -> tuple[Callable[[str], None], Callable[[str, DecodeError], None]]:
+        """What a subscription calls on the loop for a good sample and for a bad one."""
+
         def received(key: str) -> None:
             self.counters.received[key] += 1
             self.inputs.seen(key_expr)
@@ -297,13 +311,7 @@ class Node:
             self.counters.received[key] += 1
             self.reject(key, err)
 
-        convert = decoder(cls, bad, received)
-        limit = self.payload_limit(cls)
-        queue = RawQueue(self.loop, policy, maxsize, self.drop, convert, limit, bad)
-        self._queues.add(queue)
-        zsub = self.session.declare_subscriber(key_expr, queue.feed)
-        self._declared.append(zsub)
-        return Subscription(queue, lambda: self._undeclare(zsub), on_iterate=self.ready)
+        return received, bad
 
     def _watch_stream(self, d: Declared) -> None:
         """Watch a subscription for staleness when the manifest marks it a required stream."""
@@ -356,14 +364,7 @@ class Node:
         self.note("subscribe", key_expr, message=cls)
         self._watch_stream(Declared("subscribe", key_expr, cls.schema_name, None, None))
         limit = self.payload_limit(cls)
-
-        def received(key: str) -> None:
-            self.counters.received[key] += 1
-            self.inputs.seen(key_expr)
-
-        def bad(key: str, err: DecodeError) -> None:
-            self.counters.received[key] += 1
-            self.reject(key, err)
+        received, bad = self._counting(key_expr)
 
         def feed(sample: zenoh.Sample) -> None:
             key = str(sample.key_expr)
