@@ -18,6 +18,7 @@ from schemas.interaction import Transcript
 from schemas.status import ServiceStatus
 from services.calibrate.manifest import MANIFEST as CALIBRATE
 from services.registry import manifests as service_manifests
+from services.ros2.names import graph_key
 from services.runtime.manifest import (
     KeyUse,
     Manifest,
@@ -191,6 +192,10 @@ def acl_rules(manifests: list[Manifest]) -> tuple[list[str], list[str], dict[str
     )
 
 
+#: The ROS 2 domain the generated configs open (`ros2.domain_id`'s default): its data keys and
+#: its graph tokens, which are not deixis keys and so in no manifest.
+ROS2_DOMAIN = 0
+
 #: The generated router configs: user-password logins, and mutual TLS with certificate CNs.
 ACL_NAMES = (ACL_NAME, "router-tls.json5")
 #: Where `deixis certs` files are installed on a cell PC (the TLS router config names them).
@@ -324,11 +329,23 @@ def render_router_acl(manifests: list[Manifest], auth: str = "usrpwd") -> str:
         permission: "allow",
         key_exprs: ["deixis/**"],
       }},
+      {{
+        id: "ros 2 graph",
+        // `deixis run ros2` and ROS 2 nodes on rmw_zenoh: topics and graph tokens of domain
+        // {ROS2_DOMAIN} (ros2.domain_id; for another domain, change both numbers).
+        messages: [
+          "put", "delete", "declare_subscriber", "declare_queryable", "query", "reply",
+          "liveliness_token", "declare_liveliness_subscriber", "liveliness_query",
+        ],
+        flows: ["ingress", "egress"],
+        permission: "allow",
+        key_exprs: {_json5_list([f"{ROS2_DOMAIN}/**", graph_key(ROS2_DOMAIN)], "        ")},
+      }},
 {exclusive_rules}    ],
     subjects: [
 {subjects}    ],
     policies: [
-      {{ rules: ["serve", "publish data", "receive"], subjects: {everyone} }},
+      {{ rules: ["serve", "publish data", "receive", "ros 2 graph"], subjects: {everyone} }},
 {exclusive_policies}    ],
   }},
 }}

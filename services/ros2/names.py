@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-from services.ros2.types import RosType
+if TYPE_CHECKING:  # names alone need no rosbags: the router config is generated without the extra
+    from services.ros2.types import RosType
 
 ADMIN_SPACE = "@ros2_lv"
 EntityKind = Literal["MP", "MS"]

@@ -144,3 +144,31 @@ def test_a_key_no_manifest_publishes_is_refused(acl_router: str) -> None:
         sub.undeclare()  # type: ignore[no-untyped-call]
         for session in (listener, camera):
             session.close()  # type: ignore[no-untyped-call]
+
+
+def test_the_ros2_graph_of_domain_0_passes_the_acl(acl_router: str) -> None:
+    """`deixis run ros2` behind the ACL router (user "cell"): its topic puts and its graph
+    tokens reach a ROS 2 side of domain 0 (the rule `deixis schema` renders)."""
+    ros_side = _client("service.json5", acl_router)
+    node = _client("service.json5", acl_router)
+    data: list[str] = []
+    tokens: list[str] = []
+    topic = "0/deixis/pointed/right/camera/geometry_msgs::msg::dds_::PointStamped_/RIHS01_x"
+    token = "@ros2_lv/0/zid/0/0/NN/%/%/deixis"
+    subs = [
+        ros_side.declare_subscriber("0/**", lambda s: data.append(str(s.key_expr))),
+        ros_side.liveliness().declare_subscriber(
+            "@ros2_lv/0/**", lambda s: tokens.append(str(s.key_expr))
+        ),
+    ]
+    declared = []
+    try:
+        time.sleep(0.5)  # the subscriptions reach the router
+        declared.append(node.liveliness().declare_token(token))
+        node.put(topic, b"cdr")
+        assert wait_until(lambda: data == [topic] and tokens == [token], timeout=5), (data, tokens)
+    finally:
+        for entity in [*declared, *subs]:
+            entity.undeclare()  # type: ignore[no-untyped-call]
+        for session in (ros_side, node):
+            session.close()  # type: ignore[no-untyped-call]
