@@ -19,6 +19,7 @@ from schemas.interaction import RobotCommand, TaskName, Transcript
 from schemas.pointer import PointedPoint
 from services.geometry import matrix_to_quat, quat_to_matrix
 from services.ros2 import types as t
+from services.ros2.point_cdr import point_stamped_cdr, stamp_parts
 from services.workspace.model import WorkspaceModel
 from services.workspace.robot_frame import RobotFrameModel
 
@@ -72,8 +73,8 @@ class RobotFrame:
 
 def stamp(seconds: float) -> Any:
     """builtin_interfaces/Time from Unix seconds."""
-    ns = round(seconds * 1e9)
-    return t.new("builtin_interfaces/msg/Time", sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = stamp_parts(seconds)
+    return t.new("builtin_interfaces/msg/Time", sec=sec, nanosec=nanosec)
 
 
 def seconds(ros_time: Any) -> float:
@@ -104,6 +105,22 @@ def pointed(pp: PointedPoint, frames: Frames, robot: RobotFrame | None) -> dict[
         out["workplane"] = point_stamped(wp, pp.frame_stamp, frames.ros(wp.frame))
         if robot is not None:
             out["robot"] = point_stamped(robot.apply(wp, "robot"), pp.frame_stamp, frames.robot)
+    return out
+
+
+def pointed_cdr(pp: PointedPoint, frames: Frames, robot: RobotFrame | None) -> dict[str, bytes]:
+    """`pointed` as CDR bytes, straight (services/ros2/point_cdr.py): the node's hot path."""
+    if not pp.valid or pp.point is None:
+        return {}
+    at = pp.frame_stamp
+    p = pp.point
+    out = {"camera": point_stamped_cdr(at, frames.ros(p.frame), p.x, p.y, p.z)}
+    if pp.point_workplane is not None:
+        wp = pp.point_workplane
+        out["workplane"] = point_stamped_cdr(at, frames.ros(wp.frame), wp.x, wp.y, wp.z)
+        if robot is not None:
+            r = robot.apply(wp, "robot")
+            out["robot"] = point_stamped_cdr(at, frames.robot, r.x, r.y, r.z)
     return out
 
 

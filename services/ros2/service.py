@@ -150,12 +150,15 @@ class Ros2Node:
         pp = rx.msg
         workspace, robot = self.workspace, self.robot
         try:
-            out = convert.pointed(pp, self.frames, robot)
+            out = convert.pointed_cdr(pp, self.frames, robot)
         except ValueError as exc:
             self._refuse_off_loop(rx.key, "frame", str(exc))
             return
-        for frame, message in out.items():
-            self._published(self.pointed[(pp.hand, frame)], message, pp.frame_stamp)
+        stamp_ns = int(pp.frame_stamp * 1e9)
+        for frame, payload in out.items():
+            pub = self.pointed[(pp.hand, frame)]
+            pub.publish_raw(payload, stamp_ns)
+            self.node.count_published(pub.key)
         self._hands[pp.hand] = pp
         self.publish_markers(rx.key, workspace)
 

@@ -161,9 +161,10 @@ def test_the_access_control_lets_each_user_put_only_what_the_manifests_publish()
     assert {s["id"] for s in acl["subjects"]} == {"cell", "orchestrator"}
     policies = [(p["rules"], p["subjects"]) for p in acl["policies"]]
     assert policies == [
-        (["serve", "publish data", "receive"], ["cell", "orchestrator"]),
+        (["serve", "publish data", "receive", "ros 2 graph"], ["cell", "orchestrator"]),
         (["only orchestrator"], ["orchestrator"]),
     ]
+    assert rules["ros 2 graph"]["key_exprs"] == ["0/**", "@ros2_lv/0/**"]
 
 
 def test_an_exclusive_key_published_by_another_manifest_is_refused() -> None:

@@ -26,6 +26,7 @@ from services.ros2.names import (
     resolve,
     topic_key,
 )
+from services.ros2.point_cdr import point_stamped_cdr
 from services.workspace.model import WorkspaceModel
 from services.workspace.robot_frame import RobotFrameModel
 
@@ -162,6 +163,28 @@ def _point(valid: bool = True) -> PointedPoint:
         frame_stamp=100.25,
         stamp=100.3,
     )
+
+
+@pytest.mark.parametrize("frame_id", ["", "a", "base", "base_lin", "deixis_camera", "x" * 13])
+@pytest.mark.parametrize("at", [0.0, 100.25, 1766500000.123456789, -1.5])
+def test_the_direct_point_stamped_cdr_is_rosbags_byte_for_byte(frame_id: str, at: float) -> None:
+    """Every padding the frame_id's length can need (the point aligns to 8), and stamps with and
+    without nanoseconds, before 1970 too."""
+    msg = convert.point_stamped(Point3.of("workplane", (0.1, -2.5, 1e-9)), at, frame_id)
+    expected = t.serialize(msg, t.POINT_STAMPED)
+    assert point_stamped_cdr(at, frame_id, 0.1, -2.5, 1e-9) == expected
+    assert t.deserialize(expected, t.POINT_STAMPED).header.frame_id == frame_id
+
+
+def test_pointed_cdr_is_pointed_serialized_in_every_frame() -> None:
+    q = quat_from_axis_angle([0.0, 0.0, 1.0], 0.3)
+    for robot in (None, convert.RobotFrame.of(q, [1.0, 2.0, 0.5])):
+        for pp in (_point(), _point(valid=False)):
+            messages = convert.pointed(pp, FRAMES, robot)
+            direct = convert.pointed_cdr(pp, FRAMES, robot)
+            assert set(direct) == set(messages)
+            for frame, msg in messages.items():
+                assert direct[frame] == t.serialize(msg, t.POINT_STAMPED), frame
 
 
 def test_a_constructed_robot_frame_moves_the_workplane_point_and_joins_the_tree() -> None:
