@@ -6,6 +6,11 @@ the subscriber, stamps both the PointedPoint and the PointStamped the node makes
 the header stamp). Both reach the subscriber over the network, as they would a ROS user's PC, so
 the added latency (the PointStamped's arrival minus the PointedPoint's) is what the node puts on
 the pipeline: its decode, convert, CDR, put and the one hop more.
+
+Then, with the node stopped, the same hop through a relay that only puts the bytes back from its
+Zenoh callback (`lab/bench/zenoh_floor.py`'s pong), numbered payloads of a PointedPoint's size at
+the same rate: the floor any relay process pays on this machine, so the node's own share is the
+difference.
 """
 
 from __future__ import annotations
@@ -13,13 +18,16 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import struct
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 import zenoh
 
 from lab.bench.stats import stats
+from lab.bench.zenoh_floor import READY, ping_key, pong_key, settings_args, start_role, stop_role
 from schemas import keys
 from schemas.base import Point3
 from schemas.codec import decode, encode
@@ -105,6 +113,8 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
             sent += 1
             await asyncio.sleep(1.0 / RATE_HZ)
         await asyncio.sleep(0.5)
+        await cell.stop()
+        floor = await _relay_floor(s, args, session, pub_session, len(payload))
     finally:
         for sub in subs:
             sub.undeclare()  # type: ignore[no-untyped-call]
@@ -119,9 +129,70 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
         "sent": sent,
         "received_ros": len(got_ros),
         "added_ms": stats(added),
+        "relay_floor_ms": stats(floor),
         "exit_codes": {n: c.exit_code for n, c in cell.children.items()},
         "ros2_rejected": dict(ros2.rejected_reasons) if ros2 else None,
     }
+
+
+async def _relay_floor(
+    s: Settings,
+    args: argparse.Namespace,
+    session: zenoh.Session,
+    pub_session: zenoh.Session,
+    size: int,
+) -> list[float]:
+    """The same hop through a process that only puts the bytes back from its callback (the
+    Zenoh floor's pong: no decode, no asyncio): what any relay on this machine adds. Numbered
+    payloads of a PointedPoint's size at the same rate, for as long."""
+    pong = await start_role("pong", settings_args(args.cell, list(args.overrides)))
+    at_ping: dict[int, float] = {}
+    at_pong: dict[int, float] = {}
+
+    def stamp_into(into: dict[int, float]) -> Callable[[zenoh.Sample], None]:
+        def on_sample(sample: zenoh.Sample) -> None:
+            now = time.perf_counter()
+            into[struct.unpack_from("<Q", sample.payload.to_bytes())[0]] = now
+
+        return on_sample
+
+    subs = [
+        session.declare_subscriber(ping_key(s), stamp_into(at_ping)),
+        session.declare_subscriber(pong_key(s), stamp_into(at_pong)),
+    ]
+    pub = pub_session.declare_publisher(ping_key(s))
+    body = bytearray(max(size, 8))
+    try:
+        assert pong.stdout is not None
+        line = await asyncio.wait_for(pong.stdout.readline(), START_TIMEOUT_S)
+        if line.decode().strip() != READY:
+            raise RuntimeError(f"the relay floor's pong did not start: {line.decode()!r}")
+        number = 0
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while not at_pong and time.monotonic() < deadline:
+            number += 1
+            struct.pack_into("<Q", body, 0, number)
+            pub.put(bytes(body))
+            await asyncio.sleep(1.0 / RATE_HZ)
+        await asyncio.sleep(WARMUP_S)
+        first = number + 1
+        end = time.monotonic() + args.seconds
+        while time.monotonic() < end:
+            number += 1
+            struct.pack_into("<Q", body, 0, number)
+            pub.put(bytes(body))
+            await asyncio.sleep(1.0 / RATE_HZ)
+        await asyncio.sleep(0.5)
+    finally:
+        for sub in subs:
+            sub.undeclare()  # type: ignore[no-untyped-call]
+        pub.undeclare()  # type: ignore[no-untyped-call]
+        await stop_role(pong)
+    return [
+        (at_pong[n] - at_ping[n]) * 1000.0
+        for n in range(first, number + 1)
+        if n in at_pong and n in at_ping
+    ]
 
 
 def _stamp_of(sample: zenoh.Sample) -> float:
@@ -133,12 +204,14 @@ def run_bench_ros2(settings: Settings, args: argparse.Namespace) -> int:
     if any(code != 0 for code in report["exit_codes"].values()):
         print(f"deixis bench ros2: the service failed: {report['exit_codes']}", file=sys.stderr)
         return 1
-    a = report["added_ms"]
+    a, f = report["added_ms"], report["relay_floor_ms"]
     if args.json:
         print(json.dumps(report))
     else:
         print(
             f"PointedPoint -> PointStamped, added: median {a['median']} ms, p99 {a['p99']} ms "
-            f"over {a['n']} points ({report['received_ros']} of {report['sent']} arrived)"
+            f"over {a['n']} points ({report['received_ros']} of {report['sent']} arrived)\n"
+            f"the same hop through a relay that only puts the bytes back (the floor): median "
+            f"{f['median']} ms, p99 {f['p99']} ms over {f['n']}"
         )
     return 0

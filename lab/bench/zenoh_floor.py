@@ -133,14 +133,14 @@ def run_ping(settings: Settings, size: int, count: int) -> int:
     return 0
 
 
-def _settings_args(cell_file: str | None, overrides: Sequence[str]) -> list[str]:
+def settings_args(cell_file: str | None, overrides: Sequence[str]) -> list[str]:
     args = ["--cell", cell_file] if cell_file else []
     for item in overrides:
         args += ["--set", item]
     return args
 
 
-async def _child(role: str, extra: list[str]) -> asyncio.subprocess.Process:
+async def start_role(role: str, extra: list[str]) -> asyncio.subprocess.Process:
     return await asyncio.create_subprocess_exec(
         sys.executable,
         "-m",
@@ -155,7 +155,7 @@ async def _child(role: str, extra: list[str]) -> asyncio.subprocess.Process:
     )
 
 
-async def _stop(proc: asyncio.subprocess.Process) -> None:
+async def stop_role(proc: asyncio.subprocess.Process) -> None:
     if proc.returncode is None:
         proc.send_signal(signal.SIGINT)
     try:
@@ -169,8 +169,8 @@ async def zenoh_floor(
     cell_file: str | None, overrides: Sequence[str], payload_bytes: int, count: int
 ) -> dict[str, Any]:
     """Start pong, then ping, over the hub that must be open now; the floor's summary."""
-    common = _settings_args(cell_file, overrides)
-    pong = await _child("pong", common)
+    common = settings_args(cell_file, overrides)
+    pong = await start_role("pong", common)
     ping: asyncio.subprocess.Process | None = None
     try:
         assert pong.stdout is not None
@@ -178,14 +178,16 @@ async def zenoh_floor(
         if line.decode().strip() != READY:
             err = (await pong.stderr.read()).decode()[-500:] if pong.stderr else ""
             return {"error": f"pong did not start: {err.strip() or line.decode()!r}"}
-        ping = await _child("ping", [*common, "--size", str(payload_bytes), "--count", str(count)])
+        ping = await start_role(
+            "ping", [*common, "--size", str(payload_bytes), "--count", str(count)]
+        )
         out, err_bytes = await asyncio.wait_for(ping.communicate(), CHILD_TIMEOUT_S)
     except TimeoutError:
         return {"error": f"the ping-pong took longer than {CHILD_TIMEOUT_S:.0f} s"}
     finally:
         if ping is not None and ping.returncode is None:
-            await _stop(ping)
-        await _stop(pong)
+            await stop_role(ping)
+        await stop_role(pong)
     lines = [x for x in out.decode().splitlines() if x.strip()]
     try:
         result = json.loads(lines[-1])
