@@ -27,9 +27,7 @@ MANIFEST = Manifest(
             "subscribe",
             "deixis/{cell}/pointer/{cam}/{hand}",
             PointedPoint,
-            Policy.LATEST,
-            1,
-            note="as PointStamped per frame, and markers",
+            note="on Zenoh's thread, no queue: as PointStamped per frame, and markers",
         ),
         KeyUse(
             "subscribe",
