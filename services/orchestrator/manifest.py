@@ -12,7 +12,6 @@ from schemas.action import (
 )
 from schemas.interaction import RobotCommand, Say, Transcript
 from schemas.pointer import PointedPoint, PointingConfirmation
-from schemas.workspace import Workspace
 from services.runtime.manifest import (
     KeyUse,
     Manifest,
@@ -21,6 +20,7 @@ from services.runtime.manifest import (
     action_server,
     announced,
     follows_robot_frame,
+    follows_workspace,
 )
 
 MANIFEST = Manifest(
@@ -43,22 +43,7 @@ MANIFEST = Manifest(
             1,
             note="the wrist, for hand-over",
         ),
-        KeyUse("serve", "deixis/{cell}/workspace", Workspace, note="the workspace in use"),
-        KeyUse(
-            "subscribe",
-            "deixis/{cell}/workspace",
-            Workspace,
-            Policy.FIFO,
-            16,
-            note="a calibrator's new table",
-        ),
-        KeyUse(
-            "query",
-            "deixis/{cell}/workspace",
-            Workspace,
-            when="no workspace.file or workspace.corners",
-            note="at start, until one answers",
-        ),
+        *follows_workspace(),
         KeyUse(
             "publish",
             "deixis/{cell}/robot/command",

@@ -5,8 +5,14 @@ from __future__ import annotations
 from schemas.camera import Frame
 from schemas.pointer import PointedPoint, PointingConfirmation, PointingReset
 from schemas.pose import People2D
-from schemas.workspace import Workspace
-from services.runtime.manifest import KeyUse, Manifest, Policy, announced, follows_robot_frame
+from services.runtime.manifest import (
+    KeyUse,
+    Manifest,
+    Policy,
+    announced,
+    follows_robot_frame,
+    follows_workspace,
+)
 
 MANIFEST = Manifest(
     "pointer",
@@ -65,22 +71,7 @@ MANIFEST = Manifest(
             when="pointer.online_correction.enabled",
             note="forget the online correction",
         ),
-        KeyUse("serve", "deixis/{cell}/workspace", Workspace, note="the workspace in use"),
-        KeyUse(
-            "subscribe",
-            "deixis/{cell}/workspace",
-            Workspace,
-            Policy.FIFO,
-            16,
-            note="a calibrator's new table",
-        ),
-        KeyUse(
-            "query",
-            "deixis/{cell}/workspace",
-            Workspace,
-            when="no workspace.file or workspace.corners",
-            note="at start, until one answers",
-        ),
+        *follows_workspace(),
         *follows_robot_frame("a new robot frame from `deixis calibrate robot`"),
         *announced(),
     ),

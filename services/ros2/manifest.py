@@ -9,7 +9,6 @@ from __future__ import annotations
 from schemas.action import TaskFeedback, TaskGoal, TaskResult
 from schemas.interaction import RobotCommand, Transcript
 from schemas.pointer import PointedPoint
-from schemas.workspace import Workspace
 from services.runtime.manifest import (
     KeyUse,
     Manifest,
@@ -17,6 +16,7 @@ from services.runtime.manifest import (
     action_client,
     announced,
     follows_robot_frame,
+    follows_workspace,
 )
 
 MANIFEST = Manifest(
@@ -37,22 +37,7 @@ MANIFEST = Manifest(
             64,
             note="as deixis_msgs/RobotCommand and the target's PointStamped",
         ),
-        KeyUse("serve", "deixis/{cell}/workspace", Workspace, note="the workspace in use"),
-        KeyUse(
-            "subscribe",
-            "deixis/{cell}/workspace",
-            Workspace,
-            Policy.FIFO,
-            16,
-            note="a calibrator's new table: /tf_static",
-        ),
-        KeyUse(
-            "query",
-            "deixis/{cell}/workspace",
-            Workspace,
-            when="no workspace.file or workspace.corners",
-            note="at start, until one answers",
-        ),
+        *follows_workspace("a calibrator's new table: /tf_static"),
         *follows_robot_frame("robot-frame points and the robot base on /tf_static"),
         KeyUse(
             "publish",

@@ -28,6 +28,7 @@ from schemas.action import (
 from schemas.base import Message
 from schemas.robot import RobotFrame
 from schemas.status import ServiceStatus
+from schemas.workspace import Workspace
 
 
 class Policy(StrEnum):
@@ -279,6 +280,22 @@ def announced() -> tuple[KeyUse, ...]:
             "watch_tokens",
             "deixis/{cell}/@alive/{service}/*",
             note="a twin that started at the same moment",
+        ),
+    )
+
+
+def follows_workspace(note: str = "a calibrator's new table") -> tuple[KeyUse, ...]:
+    """What a service that follows the workspace live (`LiveWorkspace`, `follow`) declares;
+    `note` says what it does with a new table."""
+    return (
+        KeyUse("serve", "deixis/{cell}/workspace", Workspace, note="the workspace in use"),
+        KeyUse("subscribe", "deixis/{cell}/workspace", Workspace, Policy.FIFO, 16, note=note),
+        KeyUse(
+            "query",
+            "deixis/{cell}/workspace",
+            Workspace,
+            when="no workspace.file or workspace.corners",
+            note="at start, until one answers",
         ),
     )
 

@@ -11,8 +11,14 @@ from schemas.action import GoalFeedback, GoalStatusArray, SelectionFeedback, Tas
 from schemas.camera import Frame
 from schemas.interaction import Detections, RobotCommand, Say
 from schemas.pointer import PointedPoint
-from schemas.workspace import Workspace
-from services.runtime.manifest import KeyUse, Manifest, Policy, announced, follows_robot_frame
+from services.runtime.manifest import (
+    KeyUse,
+    Manifest,
+    Policy,
+    announced,
+    follows_robot_frame,
+    follows_workspace,
+)
 
 MANIFEST = Manifest(
     "view",
@@ -43,22 +49,7 @@ MANIFEST = Manifest(
             64,
             note="every point: the smoothing window is the last pointer.window",
         ),
-        KeyUse("serve", "deixis/{cell}/workspace", Workspace, note="the workspace in use"),
-        KeyUse(
-            "subscribe",
-            "deixis/{cell}/workspace",
-            Workspace,
-            Policy.FIFO,
-            16,
-            note="a calibrator's new table",
-        ),
-        KeyUse(
-            "query",
-            "deixis/{cell}/workspace",
-            Workspace,
-            when="no workspace.file or workspace.corners",
-            note="at start, until one answers",
-        ),
+        *follows_workspace(),
         KeyUse("subscribe", "deixis/{cell}/detections", Detections, Policy.LATEST, 1),
         KeyUse(
             "subscribe",
