@@ -284,39 +284,38 @@ def announced() -> tuple[KeyUse, ...]:
     )
 
 
-def follows_workspace(note: str = "a calibrator's new table") -> tuple[KeyUse, ...]:
-    """What a service that follows the workspace live (`LiveWorkspace`, `follow`) declares;
-    `note` says what it does with a new table."""
+def _follows(
+    key: str, message: type[Message], serves: str, note: str, query: str, when: str = ""
+) -> tuple[KeyUse, ...]:
+    """What a `Follower` (services/workspace/follower.py) declares: it serves the value in use,
+    takes new ones published on the key (`note`: what it does with one) and asks once."""
     return (
-        KeyUse("serve", "deixis/{cell}/workspace", Workspace, note="the workspace in use"),
-        KeyUse("subscribe", "deixis/{cell}/workspace", Workspace, Policy.FIFO, 16, note=note),
-        KeyUse(
-            "query",
-            "deixis/{cell}/workspace",
-            Workspace,
-            when="no workspace.file or workspace.corners",
-            note="at start, until one answers",
-        ),
+        KeyUse("serve", key, message, note=serves),
+        KeyUse("subscribe", key, message, Policy.FIFO, 16, note=note),
+        KeyUse("query", key, message, when=when, note=query),
+    )
+
+
+def follows_workspace(note: str = "a calibrator's new table") -> tuple[KeyUse, ...]:
+    """What a service that follows the workspace live (`LiveWorkspace`, `follow`) declares."""
+    return _follows(
+        "deixis/{cell}/workspace",
+        Workspace,
+        "the workspace in use",
+        note,
+        "at start, until one answers",
+        when="no workspace.file or workspace.corners",
     )
 
 
 def follows_robot_frame(note: str) -> tuple[KeyUse, ...]:
-    """What a service that follows the robot frame live (`LiveRobotFrame`) declares; `note`
-    says what it does with a new frame."""
-    return (
-        KeyUse(
-            "serve",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            note="the robot frame in use, once known",
-        ),
-        KeyUse("subscribe", "deixis/{cell}/robot/frame", RobotFrame, Policy.FIFO, 16, note=note),
-        KeyUse(
-            "query",
-            "deixis/{cell}/robot/frame",
-            RobotFrame,
-            note="once at start, when robot.file gives none",
-        ),
+    """What a service that follows the robot frame live (`LiveRobotFrame`) declares."""
+    return _follows(
+        "deixis/{cell}/robot/frame",
+        RobotFrame,
+        "the robot frame in use, once known",
+        note,
+        "once at start, when robot.file gives none",
     )
 
 
