@@ -83,6 +83,11 @@ def register(p: argparse.ArgumentParser) -> None:
     )
     add_settings_args(b)
     b.add_argument("--seconds", type=positive, default=10.0, help="measured window (default 10)")
+    b.add_argument(
+        "--pipeline",
+        action="store_true",
+        help="the pointer's own points, with camera, pose and pointer running beside the node",
+    )
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
     b = bench.add_parser(
         "soak", help="the demo cell for a long run: RSS slope, queues, drops, goals, fds"

@@ -7,7 +7,11 @@ the header stamp). Both reach the subscriber over the network, as they would a R
 the added latency (the PointStamped's arrival minus the PointedPoint's) is what the node puts on
 the pipeline: its decode, convert, CDR, put and the one hop more.
 
-Then, with the node stopped, the same hop through a relay that only puts the bytes back from its
+`--pipeline`: the points are the pointer's own, from camera, pose and pointer running (the
+cell's pose backend) beside the node, so the node shares the host with the pipeline it serves;
+a point counts when it was valid (an invalid one has no PointStamped).
+
+Then, with the node stopped (with `--pipeline`, the pipeline still running), the same hop through a relay that only puts the bytes back from its
 Zenoh callback (`lab/bench/zenoh_floor.py`'s pong), numbered payloads of a PointedPoint's size at
 the same rate: the floor any relay process pays on this machine, so the node's own share is the
 difference.
@@ -42,6 +46,10 @@ from settings import Settings
 
 RATE_HZ = 30.0
 START_TIMEOUT_S = 30.0
+#: `--pipeline`: the services that make the pointed points, and the node.
+PIPELINE = ["camera", "pose", "pointer", "ros2"]
+#: `--pipeline`: a pose model loads, the scripted operator starts pointing.
+PIPELINE_START_S = 120.0
 WARMUP_S = 1.0
 
 
@@ -69,18 +77,20 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
     deixis_key = keys.pointer_hand(s.cell, s.camera.id, "right")
     ros_topic = resolve(f"{s.ros2.topics.pointed}/right/camera", s.ros2.namespace)
     ros_key = topic_key(s.ros2.domain_id, ros_topic, t.ros_type(t.POINT_STAMPED))
-    got_deixis: dict[float, float] = {}
-    got_ros: dict[float, float] = {}
+    # Keyed by the frame stamp to the microsecond: the PointStamped carries it in whole
+    # nanoseconds, so the float that comes back need not be the float that went out.
+    got_deixis: dict[int, float] = {}
+    got_ros: dict[int, float] = {}
     status: dict[str, ServiceStatus] = {}
 
     def on_deixis(sample: zenoh.Sample) -> None:
         now = time.perf_counter()
-        got_deixis[_stamp_of(sample)] = now
+        got_deixis[round(_stamp_of(sample) * 1e6)] = now
 
     def on_ros(sample: zenoh.Sample) -> None:
         now = time.perf_counter()
         msg = t.deserialize(sample.payload.to_bytes(), t.POINT_STAMPED)
-        got_ros[seconds(msg.header.stamp)] = now
+        got_ros[round(seconds(msg.header.stamp) * 1e6)] = now
 
     def on_status(sample: zenoh.Sample) -> None:
         st = decode(sample.payload.to_bytes(), ServiceStatus)
@@ -92,14 +102,16 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
         session.declare_subscriber(keys.status_all(s.cell), on_status),
     ]
     pub = pub_session.declare_publisher(deixis_key)
-    await cell.start(["ros2"])
+    payload, _ = encode(_point(s.camera.id, time.time(), 0))
+    await cell.start(PIPELINE if args.pipeline else ["ros2"])
     try:
-        deadline = time.monotonic() + START_TIMEOUT_S
+        deadline = time.monotonic() + (PIPELINE_START_S if args.pipeline else START_TIMEOUT_S)
         seq = 0
         while not got_ros and time.monotonic() < deadline:  # the node is up once it answers
-            payload, encoding = encode(_point(s.camera.id, time.time(), seq))
-            pub.put(payload, encoding=zenoh.Encoding(encoding))
-            seq += 1
+            if not args.pipeline:
+                payload, encoding = encode(_point(s.camera.id, time.time(), seq))
+                pub.put(payload, encoding=zenoh.Encoding(encoding))
+                seq += 1
             await asyncio.sleep(1.0 / RATE_HZ)
         await asyncio.sleep(WARMUP_S)
         got_deixis.clear()
@@ -107,13 +119,18 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
         end = time.monotonic() + args.seconds
         sent = 0
         while time.monotonic() < end:
-            payload, encoding = encode(_point(s.camera.id, time.time(), seq))
-            pub.put(payload, encoding=zenoh.Encoding(encoding))
-            seq += 1
-            sent += 1
+            if not args.pipeline:
+                payload, encoding = encode(_point(s.camera.id, time.time(), seq))
+                pub.put(payload, encoding=zenoh.Encoding(encoding))
+                seq += 1
+                sent += 1
             await asyncio.sleep(1.0 / RATE_HZ)
         await asyncio.sleep(0.5)
-        await cell.stop()
+        window_deixis, window_ros = dict(got_deixis), dict(got_ros)
+        if args.pipeline:  # the floor under the same load: with the pipeline still running
+            sent = len(window_deixis)
+        else:
+            await cell.stop()
         floor = await _relay_floor(s, args, session, pub_session, len(payload))
     finally:
         for sub in subs:
@@ -123,11 +140,11 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
         session.close()  # type: ignore[no-untyped-call]
         pub_session.close()  # type: ignore[no-untyped-call]
         cell.close_hub()
-    added = [(got_ros[k] - got_deixis[k]) * 1000.0 for k in got_ros if k in got_deixis]
+    added = [(window_ros[k] - window_deixis[k]) * 1000.0 for k in window_ros if k in window_deixis]
     ros2 = status.get("ros2")
     return {
         "sent": sent,
-        "received_ros": len(got_ros),
+        "received_ros": len(window_ros),
         "added_ms": stats(added),
         "relay_floor_ms": stats(floor),
         "exit_codes": {n: c.exit_code for n, c in cell.children.items()},
