@@ -151,10 +151,12 @@ class Pointer:
 
     def _covariance(
         self, mode: str, hit: HandHit, filt: PointFilter, intr: Intrinsics
-    ) -> TableCovariance:
+    ) -> TableCovariance | None:
         """The smoothed point's table covariance (services/pointer/uncertainty.py). deixis:
         keypoint and depth noise through the ray, the window's spread and the bias prior;
-        reference: the window's spread and the bias prior (no noise model of its own)."""
+        reference: the window's spread and the bias prior (no noise model of its own). None
+        when the geometry gives none that is finite and positive semi-definite (a degenerate
+        camera model or ray, found by the deep fuzz run): the point goes out without one."""
         u = self.p.uncertainty
         if mode == "deixis" and hit.point is not None:
             noise = NoiseModel(
@@ -174,7 +176,12 @@ class Pointer:
                 a = matrix[:, :2]
                 frame_cov = None if frame_cov is None else a @ frame_cov @ a.T
         c = total_covariance(frame_cov, hits_xy, u.bias_sigma_m)
-        return TableCovariance(xx=float(c[0, 0]), xy=float(c[0, 1]), yy=float(c[1, 1]))
+        if not np.all(np.isfinite(c)):
+            return None
+        try:
+            return TableCovariance(xx=float(c[0, 0]), xy=float(c[0, 1]), yy=float(c[1, 1]))
+        except ValueError:  # not positive semi-definite beyond the model's tolerance
+            return None
 
     def _table_maps(self, hand: str) -> list[NDArray[np.float64]]:
         """The hand's table maps in the order `_corrected` applies them (file, then online)."""

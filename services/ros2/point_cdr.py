@@ -17,10 +17,17 @@ _STAMP = struct.Struct("<iII")  # sec, nanosec, frame_id length
 _POINT = struct.Struct("<ddd")
 
 
+INT32 = (-(2**31), 2**31 - 1)
+
+
 def stamp_parts(seconds: float) -> tuple[int, int]:
-    """builtin_interfaces/Time (sec, nanosec) of Unix seconds, rounded to the nanosecond."""
+    """builtin_interfaces/Time (sec, nanosec) of Unix seconds, rounded to the nanosecond;
+    ValueError for a time its int32 seconds cannot hold (before 1901 or after 2038)."""
     ns = round(seconds * 1e9)
-    return ns // 1_000_000_000, ns % 1_000_000_000
+    sec = ns // 1_000_000_000
+    if not INT32[0] <= sec <= INT32[1]:
+        raise ValueError(f"stamp {seconds!r} s does not fit builtin_interfaces/Time (int32 s)")
+    return sec, ns % 1_000_000_000
 
 
 def point_stamped_cdr(at: float, frame_id: str, x: float, y: float, z: float) -> bytes:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import struct
 import threading
 import time
 from typing import Any
@@ -152,7 +153,7 @@ class Ros2Node:
         try:
             out = convert.pointed_cdr(pp, self.frames, robot)
         except ValueError as exc:
-            self._refuse_off_loop(rx.key, "frame", str(exc))
+            self._refuse_off_loop(rx.key, "not_ros", str(exc))
             return
         stamp_ns = int(pp.frame_stamp * 1e9)
         for frame, payload in out.items():
@@ -176,19 +177,21 @@ class Ros2Node:
             for pp in list(self._hands.values()):
                 markers.extend(convert.hand_markers(pp, self.frames, now))
         except ValueError as exc:
-            self._refuse_off_loop(key, "frame", str(exc))
+            self._refuse_off_loop(key, "not_ros", str(exc))
             return
         self._published(self.markers, convert.marker_array(markers))
 
     def on_command(self, cmd: RobotCommand, key: str) -> None:
+        """A value CDR cannot carry (a stamp past 2038, an integer over its field's width)
+        is refused (`not_ros`) as a frame this node does not know is: counted, logged, the node
+        serves on."""
         try:
             command = convert.robot_command(cmd, self.frames)
             target = convert.selection(cmd, self.frames)
-        except ValueError as exc:
-            self.node.reject_kind(key, "frame", str(exc))
-            return
-        self._published(self.command, command)
-        self._published(self.selection, target)
+            self._published(self.command, command)
+            self._published(self.selection, target)
+        except (ValueError, struct.error) as exc:
+            self.node.reject_kind(key, "not_ros", str(exc))
 
     # --- ROS -> deixis --------------------------------------------------------------------------
 
@@ -235,7 +238,7 @@ class Ros2Node:
                 time.time(), self.frames, goal_id, request.task, request.text, status, reason, *rest
             )
         except ValueError as exc:
-            self.node.reject_kind(self.task_status.key, "frame", str(exc))
+            self.node.reject_kind(self.task_status.key, "not_ros", str(exc))
             return
         self._published(self.task_status, message)
 

@@ -269,3 +269,27 @@ def test_pointed_points_carry_their_ray_and_covariance() -> None:
     assert np.linalg.norm(np.array(deixis.point.as_tuple()) - expected) < 0.02
     left = by[("deixis", "left")]
     assert not left.valid and left.covariance is None and left.bias_sigma_m is None
+
+
+@pytest.mark.parametrize(
+    "bad", [np.full((2, 2), np.nan), np.array([[1e-4, 1e-3], [1e-3, 1e-4]])], ids=["nan", "not-psd"]
+)
+def test_a_degenerate_covariance_leaves_the_point_without_one_and_the_pointer_alive(
+    bad: np.ndarray, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Found by the deep fuzz run: a hostile frame gave a NaN covariance, TableCovariance refused
+    it and the pointer crashed. Now the point goes out valid, with no covariance."""
+    import services.pointer.service as pointer_service
+
+    monkeypatch.setattr(pointer_service, "total_covariance", lambda *_: bad)
+    settings = load_settings(overrides=['pointer.modes=["deixis"]'])
+    tilted = CORNERS.copy()
+    tilted[:, 2] += 0.2 * CORNERS[:, 1]
+    pointer = Pointer(settings, WorkspaceModel.from_corners("cam0", tilted))
+    joints = {f"right_{j}": p for j, p in ARM.items() if j != "index" and j != "eye"}
+    depth, person = depth_with(joints), person_at(joints)
+    out = []
+    for seq in range(6):
+        out = pointer.process(_people(person, seq), decoded_frame(depth, seq))
+    right = next(m for m in out if m.hand == "right")
+    assert right.valid and right.covariance is None

@@ -277,3 +277,14 @@ def test_the_services_robot_frame_gives_the_same_robot_point_as_the_pointer() ->
     moved = robot.apply(wp, "robot_base")
     assert moved.as_tuple() == pytest.approx(tuple(model.to_robot(wp.as_tuple())[0]))
     assert moved.as_tuple() == pytest.approx((0.85, 0.2, 0.0))
+
+
+@pytest.mark.parametrize("at", [2.0**31, -(2.0**31) - 1.0, 1e12])
+def test_a_stamp_int32_seconds_cannot_hold_is_a_value_error_not_a_struct_crash(at: float) -> None:
+    """Found by the deep fuzz run: a RobotCommand stamped past 2038 made rosbags' serializer
+    raise struct.error and the ros2 service crashed; now conversion says what is wrong."""
+    with pytest.raises(ValueError, match="int32"):
+        point_stamped_cdr(at, "base", 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="int32"):
+        convert.stamp(at)
+    assert point_stamped_cdr(2.0**31 - 1.0, "base", 0.0, 0.0, 0.0)  # the last second that fits
