@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import asyncio
 import os
+import re
+from dataclasses import dataclass
 
 import psutil
 
@@ -30,6 +32,91 @@ def rss_bytes(pid: int, descendants: bool = True) -> int | None:
         return total
     except (psutil.NoSuchProcess, psutil.AccessDenied):
         return None
+
+
+@dataclass(frozen=True, slots=True)
+class MemoryParts:
+    """A process tree's resident memory split as the kernel counts it (bytes).
+
+    `shmem` is the resident pages of shared memory (Zenoh's `/dev/shm` pools, its own and the
+    ones it reads from); they fill as the pools' chunks are first touched and cannot outgrow
+    `shm_mapped`, the size of the shared-memory segments mapped. `anon` + `file` is what is
+    private to the process: where a leak shows.
+    """
+
+    rss: int
+    anon: int
+    file: int
+    shmem: int
+    shm_mapped: int
+    shm_segments: int
+
+    @property
+    def private(self) -> int:
+        return self.anon + self.file
+
+
+_STATUS_FIELDS = ("RssAnon", "RssFile", "RssShmem")
+_SHM_MAP = re.compile(r"^([0-9a-f]+)-([0-9a-f]+) \S+ \S+ \S+ (\d+)\s+(/dev/shm/\S+)")
+
+
+def _status_parts(pid: int) -> dict[str, int] | None:
+    """RssAnon, RssFile, RssShmem from /proc/PID/status (bytes); None where /proc lacks them."""
+    try:
+        text = open(f"/proc/{pid}/status", encoding="ascii", errors="replace").read()
+    except OSError:
+        return None
+    parts: dict[str, int] = {}
+    for line in text.splitlines():
+        name, _, value = line.partition(":")
+        if name in _STATUS_FIELDS:
+            parts[name] = int(value.split()[0]) * 1024
+    return parts if len(parts) == len(_STATUS_FIELDS) else None
+
+
+def _shm_segments(pid: int) -> dict[tuple[str, int], int]:
+    """The /dev/shm segments a process maps: (path, inode) -> bytes mapped (all its mappings)."""
+    segments: dict[tuple[str, int], int] = {}
+    try:
+        with open(f"/proc/{pid}/maps", encoding="ascii", errors="replace") as maps:
+            for line in maps:
+                m = _SHM_MAP.match(line)
+                if m is not None:
+                    seg = (m.group(4), int(m.group(3)))
+                    size = int(m.group(2), 16) - int(m.group(1), 16)
+                    segments[seg] = segments.get(seg, 0) + size
+    except OSError:
+        pass
+    return segments
+
+
+def memory_parts(pid: int, descendants: bool = True) -> MemoryParts | None:
+    """The split of `rss_bytes`; without /proc's split, everything counts as private (anon)."""
+    try:
+        procs = [psutil.Process(pid)]
+        procs += procs[0].children(recursive=True) if descendants else []
+    except (psutil.NoSuchProcess, psutil.AccessDenied):
+        return None
+    rss = anon = file = shmem = 0
+    segments: dict[tuple[str, int], int] = {}
+    for i, proc in enumerate(procs):
+        try:
+            total = int(proc.memory_info().rss)
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            if i == 0:
+                return None
+            continue
+        parts = _status_parts(proc.pid)
+        rss += total
+        if parts is None:
+            anon += total
+            continue
+        anon += parts["RssAnon"]
+        file += parts["RssFile"]
+        shmem += parts["RssShmem"]
+        for seg, size in _shm_segments(proc.pid).items():
+            segments[seg] = max(segments.get(seg, 0), size)
+    return MemoryParts(rss, anon, file, shmem, sum(segments.values()), len(segments))
 
 
 class RssSampler:

@@ -3,12 +3,14 @@
 The cell's services run as processes around a hub in this process, as `deixis up` runs them,
 while this process sends a gesture-pick goal to snap every `--goal-every` seconds (each ends by
 its own short timeout or a selection), so the action-goal history is exercised all along. Every
-SAMPLE_S it reads each service's RSS (psutil, with any processes it started) and open file
-descriptors (/proc/PID/fd), and from the service's latest ServiceStatus its subscription queue
-depths, the drops it counted and its open and kept action goals. Each `--every` seconds it
-prints a line per service; at the end the RSS slope per hour, fitted after the warm-up, and the
-verdicts of lab/bench/growth.py. It exits 1 when a service's RSS slope is above
-`--max-slope` MB/h, a queue depth grows, or a service died.
+SAMPLE_S it reads each service's RSS (psutil, with any processes it started), split by
+/proc/PID/status into private and shared-memory pages, the shared-memory segments it maps and its
+open file descriptors (/proc/PID/fd), and from the service's latest ServiceStatus its
+subscription queue depths, the drops it counted and its open and kept action goals. Each
+`--every` seconds it prints a line per service; at the end the private RSS slope per hour (and
+the whole RSS's), fitted after the warm-up, and the verdicts of lab/bench/growth.py. It exits 1
+when a service's private RSS slope is above `--max-slope` MB/h, its shared-memory segments keep
+being mapped, a queue depth grows, or a service died.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import psutil
 
 from lab.bench.growth import Sample, Verdict, judge
 from lab.bench.live import START_TIMEOUT_S, BenchFailed
-from lab.bench.rss import rss_bytes
+from lab.bench.rss import memory_parts
 from schemas import keys
 from schemas.action import SelectionFeedback, SelectionGoal, SelectionResult
 from schemas.jsonview import dumps
@@ -89,15 +91,15 @@ class SoakProbe:
         for name, child in cell.children.items():
             if child.proc.returncode is not None:
                 continue
-            rss = rss_bytes(child.proc.pid)
-            if rss is None:
+            mem = memory_parts(child.proc.pid)
+            if mem is None:
                 continue
             st = self.status.get(name)
             m = st.metrics if st is not None else {}
             self.samples.setdefault(name, []).append(
                 Sample(
                     t_s=t,
-                    rss=rss,
+                    rss=mem.rss,
                     fds=fds(child.proc.pid),
                     queue_max=int(m.get("queue_depth_max", 0)),
                     queue_total=int(m.get("queue_depth_total", 0)),
@@ -105,6 +107,8 @@ class SoakProbe:
                     goals_open=_metric_sum(st, "goals_open."),
                     goals_kept=_metric_sum(st, "goals_kept."),
                     goals_kept_most=_metric_max(st, "goals_kept."),
+                    rss_shmem=mem.shmem,
+                    shm_mapped=mem.shm_mapped,
                 )
             )
 
@@ -137,7 +141,8 @@ def minute_lines(probe: SoakProbe, elapsed_s: float) -> list[str]:
     for name, samples in sorted(probe.samples.items()):
         s = samples[-1]
         lines.append(
-            f"  {name:14s} rss {s.rss / 1e6:8.1f} MB  fds {s.fds:4d}  queue max {s.queue_max:4d} "
+            f"  {name:14s} rss {s.rss / 1e6:8.1f} MB (shm {s.rss_shmem / 1e6:5.1f} of "
+            f"{s.shm_mapped / 1e6:5.1f})  fds {s.fds:4d}  queue max {s.queue_max:4d} "
             f"total {s.queue_total:4d}  dropped {s.dropped:7d}  goals open {s.goals_open:3d} "
             f"kept {s.goals_kept:4d}"
         )
@@ -149,14 +154,16 @@ def human(report: dict[str, Any]) -> str:
         f"deixis bench soak: {report['minutes']:g} min, warm-up {report['warmup_s']:.0f} s left "
         f"out of the fits, RSS bound {report['max_slope_mb_per_h']:g} MB/h; goals sent "
         f"{report['goals_sent']}, ended {report['goals_ended']}",
-        f"{'service':14s}{'slope MB/h':>11s}{'peak MB':>9s}{'max queue':>10s}{'dropped':>9s}"
-        f"{'fds':>10s}{'goals open/kept':>17s}",
+        f"{'service':14s}{'slope MB/h':>11s}{'with shm':>9s}{'peak MB':>9s}{'shm MB':>13s}"
+        f"{'max queue':>10s}{'dropped':>9s}{'fds':>10s}{'goals open/kept':>17s}",
     ]
     for name, v in report["services"].items():
-        slope = v["rss_slope_mb_per_h"]
+        slope, total = v["rss_slope_mb_per_h"], v["rss_total_slope_mb_per_h"]
+        shm = f"{v['shm_mapped_mb'][0]:.0f}->{v['shm_mapped_mb'][1]:.0f}"
         lines.append(
             f"  {name:12s}{('-' if slope is None else f'{slope:.2f}'):>11s}"
-            f"{v['peak_rss_mb']:9.1f}{v['max_queue']:10d}{v['dropped']:9d}"
+            f"{('-' if total is None else f'{total:.2f}'):>9s}"
+            f"{v['peak_rss_mb']:9.1f}{shm:>13s}{v['max_queue']:10d}{v['dropped']:9d}"
             f"{str(v['fds_start']) + '->' + str(v['fds_end']):>10s}"
             f"{str(v['goals_open_max']) + '/' + str(v['goals_kept_max']):>17s}"
         )

@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import os
 
 import pytest
 
 from lab.bench.growth import Sample, judge, queue_grows, slope_per_hour
+from lab.bench.rss import memory_parts
 from schemas.action import SelectionFeedback, SelectionGoal, SelectionResult
 from services.runtime.actions.client import KEEP_FINISHED_S, ActionClient
 from services.runtime.actions.server import ActionServer, GoalAborted, ServerGoal
@@ -68,6 +70,44 @@ def test_judge_fails_a_leak_after_the_warmup_only() -> None:
     v = judge(_samples([100.0] * 12, [0, 0, 0, 9, 20, 30, 40, 50, 60, 70, 80, 90]), 0.0, 5.0)
     assert any("queue" in f for f in v.failures)
     assert v.max_queue == 90 and v.dropped == 11
+
+
+def _shm_samples(
+    private_mb: list[float], shm_mb: list[float], mapped_mb: list[float]
+) -> list[Sample]:
+    return [
+        Sample(t_s=60.0 * i, rss=int((p + s) * 1e6), fds=40, queue_max=0, queue_total=0,
+               dropped=0, goals_open=0, goals_kept=0, rss_shmem=int(s * 1e6),
+               shm_mapped=int(m * 1e6))
+        for i, (p, s, m) in enumerate(zip(private_mb, shm_mb, mapped_mb, strict=True))
+    ]  # fmt: skip
+
+
+def test_a_shared_memory_pool_first_used_late_is_not_a_leak_but_segments_mapped_again_are() -> None:
+    flat = [200.0] * 60
+    # One 16 MB pool mapped and filled at minute 25, flat after: the whole RSS reads ~25 MB/h.
+    shm = [18.0] * 25 + [34.8] * 35
+    v = judge(_shm_samples(flat, shm, shm), warmup_s=0.0, max_slope_mb_per_h=5.0)
+    assert v.failures == ()
+    assert v.rss_slope_mb_per_h == pytest.approx(0.0, abs=1e-9)
+    assert v.rss_total_slope_mb_per_h is not None and v.rss_total_slope_mb_per_h > 5.0
+    assert v.shm_steps == 1 and v.peak_shmem_mb == pytest.approx(34.8)
+    # A segment mapped every ten minutes: a leak of segments, whatever the private RSS does.
+    leak = [18.0 + 16.0 * (i // 10) for i in range(60)]
+    v = judge(_shm_samples(flat, leak, leak), warmup_s=0.0, max_slope_mb_per_h=5.0)
+    assert v.failures and "shared memory mapped grew 5 times" in v.failures[0]
+    # A private leak is judged as before, shared memory flat.
+    v = judge(_shm_samples([200.0 + 0.1 * i for i in range(60)], [18.0] * 60, [18.0] * 60),
+              warmup_s=0.0, max_slope_mb_per_h=5.0)  # fmt: skip
+    assert v.failures and "RSS slope 6.0 MB/h" in v.failures[0]
+
+
+def test_memory_parts_split_this_process_as_the_kernel_counts_it() -> None:
+    parts = memory_parts(os.getpid(), descendants=False)
+    assert parts is not None
+    assert parts.anon > 0 and parts.file > 0
+    assert parts.private + parts.shmem == pytest.approx(parts.rss, rel=0.05)
+    assert parts.shmem <= parts.shm_mapped or parts.shm_segments == 0
 
 
 def test_the_outage_meter_counts_a_loss_and_a_new_router() -> None:
