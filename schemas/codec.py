@@ -25,8 +25,9 @@ UNSPECIFIED_MIMES = frozenset({"", "zenoh/bytes", "application/octet-stream"})
 
 M = TypeVar("M", bound=Message)
 #: Deepest nesting of maps and lists a payload may have (the deepest message, a goal's feedback
-#: envelope, has 5): deeper ones are refused before validation, whose error reports would
-#: otherwise recurse through them and overflow the stack, at a depth that varies with the caller.
+#: envelope, has 5): deeper ones are refused as `invalid` before pydantic reports why they fail
+#: (its error reports would recurse through them and overflow the stack, at a depth that varies
+#: with the caller), and before a message with free-form fields (`Any`) is accepted.
 MAX_DEPTH = 32
 
 
@@ -144,14 +145,46 @@ def decode(payload: bytes, cls: type[M], encoding: str | None = None) -> M:
     data = unpackb(payload, views=bool(blob_layout(cls)))
     if not isinstance(data, dict):
         raise DecodeError("wrong_schema", f"expected a map, got {type(data).__name__}")
-    if too_deep(data, MAX_DEPTH):
-        raise DecodeError("invalid", f"nested deeper than {MAX_DEPTH} maps and lists")
+    # The depth walk costs as much as the validation: a message that validates against typed
+    # fields only is as shallow as its types, so only a failure or a free-form field needs it.
     try:
-        return cls.model_validate(data)
+        msg = cls.model_validate(data)
     except ValidationError as exc:
+        if too_deep(data, MAX_DEPTH):
+            raise _too_deep_error() from None
         raise DecodeError(_kind_of(exc), _summary(exc)) from exc
-    except RecursionError as exc:  # not expected below MAX_DEPTH; still a bad payload
+    except RecursionError as exc:  # validating a deep payload deep in a caller's stack
+        if too_deep(data, MAX_DEPTH):
+            raise _too_deep_error() from None
         raise DecodeError("invalid", "too deep to validate") from exc
+    if has_free_form_fields(cls) and too_deep(data, MAX_DEPTH):
+        raise _too_deep_error()
+    return msg
+
+
+def _too_deep_error() -> DecodeError:
+    return DecodeError("invalid", f"nested deeper than {MAX_DEPTH} maps and lists")
+
+
+@functools.cache
+def has_free_form_fields(cls: type[Model]) -> bool:
+    """Whether a model (with the models in its fields) takes `Any` or extra fields anywhere: a
+    payload that validates may then nest as deep as it likes."""
+    if cls.model_config.get("extra") != "forbid":
+        return True
+    return any(_free_form(field.annotation, {cls}) for field in cls.model_fields.values())
+
+
+def _free_form(annotation: Any, seen: set[type]) -> bool:
+    if annotation is Any or annotation is object:
+        return True
+    if isinstance(annotation, type) and issubclass(annotation, Model):
+        if annotation in seen:
+            return False
+        return annotation.model_config.get("extra") != "forbid" or any(
+            _free_form(f.annotation, seen | {annotation}) for f in annotation.model_fields.values()
+        )
+    return any(_free_form(arg, seen) for arg in typing.get_args(annotation))
 
 
 def too_deep(data: Any, limit: int) -> bool:

@@ -8,6 +8,7 @@ child of the table it was calibrated on, and the table of the robot once that tr
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -109,19 +110,26 @@ def pointed(pp: PointedPoint, frames: Frames, robot: RobotFrame | None) -> dict[
 
 
 def pointed_cdr(pp: PointedPoint, frames: Frames, robot: RobotFrame | None) -> dict[str, bytes]:
-    """`pointed` as CDR bytes, straight (services/ros2/point_cdr.py): the node's hot path."""
+    """`pointed` as CDR bytes, straight (services/ros2/point_cdr.py), by frame."""
+    return dict(pointed_cdr_frames(pp, frames, robot))
+
+
+def pointed_cdr_frames(
+    pp: PointedPoint, frames: Frames, robot: RobotFrame | None
+) -> Iterator[tuple[str, bytes]]:
+    """The node's hot path: each frame's CDR made only once the one before has gone out, the
+    camera frame first. A stamp CDR cannot carry raises ValueError on the first."""
     if not pp.valid or pp.point is None:
-        return {}
+        return
     at = pp.frame_stamp
     p = pp.point
-    out = {"camera": point_stamped_cdr(at, frames.ros(p.frame), p.x, p.y, p.z)}
+    yield "camera", point_stamped_cdr(at, frames.ros(p.frame), p.x, p.y, p.z)
     if pp.point_workplane is not None:
         wp = pp.point_workplane
-        out["workplane"] = point_stamped_cdr(at, frames.ros(wp.frame), wp.x, wp.y, wp.z)
+        yield "workplane", point_stamped_cdr(at, frames.ros(wp.frame), wp.x, wp.y, wp.z)
         if robot is not None:
             r = robot.apply(wp, "robot")
-            out["robot"] = point_stamped_cdr(at, frames.robot, r.x, r.y, r.z)
-    return out
+            yield "robot", point_stamped_cdr(at, frames.robot, r.x, r.y, r.z)
 
 
 def _quaternion(rotation: FloatArray) -> Any:

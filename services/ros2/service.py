@@ -150,16 +150,15 @@ class Ros2Node:
         robot frame are read as the loop last set them, whole objects swapped atomically."""
         pp = rx.msg
         workspace, robot = self.workspace, self.robot
+        stamp_ns = int(pp.frame_stamp * 1e9)
         try:
-            out = convert.pointed_cdr(pp, self.frames, robot)
-        except ValueError as exc:
+            for frame, payload in convert.pointed_cdr_frames(pp, self.frames, robot):
+                pub = self.pointed[(pp.hand, frame)]
+                pub.publish_raw(payload, stamp_ns)
+                self.node.count_published(pub.key)
+        except ValueError as exc:  # the stamp: raised before the first frame goes out
             self._refuse_off_loop(rx.key, "not_ros", str(exc))
             return
-        stamp_ns = int(pp.frame_stamp * 1e9)
-        for frame, payload in out.items():
-            pub = self.pointed[(pp.hand, frame)]
-            pub.publish_raw(payload, stamp_ns)
-            self.node.count_published(pub.key)
         self._hands[pp.hand] = pp
         self.publish_markers(rx.key, workspace)
 

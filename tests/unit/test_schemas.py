@@ -167,7 +167,8 @@ def test_keypoints_must_belong_to_the_layout() -> None:
 def test_nesting_1000_deep_in_a_field_is_invalid_at_any_stack_depth() -> None:
     """Found by the fuzz test: a 1000-deep list in an enum field made pydantic's error report
     recurse past the stack limit when decoding ran deep in the event loop (a RecursionError, not
-    counted). The nesting is now refused before validation, however deep the caller is."""
+    counted). The nesting is now refused as too deep before any error report, however deep the
+    caller is."""
     from schemas.action import GoalStatusArray
 
     good = next(m for m in example_messages() if isinstance(m, GoalStatusArray))
@@ -188,3 +189,24 @@ def test_nesting_1000_deep_in_a_field_is_invalid_at_any_stack_depth() -> None:
         assert err.kind == "invalid" and "nested deeper" in err.detail, err
     ok = msgpack.unpackb(encode(good)[0])
     assert decode(msgpack.packb(ok), GoalStatusArray) == good
+
+
+def test_only_models_with_free_form_fields_need_the_depth_walk_after_validating() -> None:
+    """A payload that validates against typed fields is as shallow as its types; one with a
+    free-form field (an action envelope's `goal: dict[str, Any]`) is walked before it is
+    accepted, so nesting too deep there is refused too."""
+    from schemas.action import GoalRequest
+    from schemas.codec import has_free_form_fields
+    from schemas.pointer import PointedPoint
+
+    assert not has_free_form_fields(PointedPoint)
+    assert has_free_form_fields(GoalRequest)
+    good = next(m for m in example_messages() if isinstance(m, GoalRequest))
+    data = msgpack.unpackb(encode(good)[0])
+    deep: object = 1
+    for _ in range(40):
+        deep = [deep]
+    data["goal"]["deep"] = deep
+    with pytest.raises(DecodeError) as err:
+        decode(msgpack.packb(data), GoalRequest)
+    assert err.value.kind == "invalid" and "nested deeper" in err.value.detail
