@@ -154,7 +154,11 @@ def cell(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cell]:
     c = Cell(net, procs, session)
 
     def on_status(sample: zenoh.Sample) -> None:
-        st = decode(sample.payload.to_bytes(), ServiceStatus)
+        """The services' statuses: the fuzz put on `status/x` is not one."""
+        try:
+            st = decode(sample.payload.to_bytes(), ServiceStatus, str(sample.encoding))
+        except DecodeError:
+            return
         c.statuses[st.service] = st
 
     def on_point(sample: zenoh.Sample) -> None:
@@ -305,9 +309,9 @@ def test_every_subscribed_key_takes_fuzz_without_a_crash(cell: Cell) -> None:
             for k, c in kinds.items()
         )
 
-    assert wait_until(counted, 30), _report(cell, base, expect)
+    assert wait_until(counted, 30), _report(cell, base, expect, per_key_expect)
     time.sleep(2.5)  # one more status each: nothing counted twice, nothing late
-    print(_report(cell, base, expect))
+    print(_report(cell, base, expect, per_key_expect))
     assert cell.alive() == list(SERVICES), {n: p.text()[-2000:] for n, p in cell.procs.items()}
     now = time.time()
     for n, status in cell.statuses.items():
@@ -319,11 +323,11 @@ def test_every_subscribed_key_takes_fuzz_without_a_crash(cell: Cell) -> None:
         for k in set(now_st.rejected_reasons) | set(kinds):
             got = now_st.rejected_reasons.get(k, 0) - b.rejected_reasons.get(k, 0)
             # Each payload the codec refuses is counted under the kind the codec gives it.
-            assert got >= kinds.get(k, 0), (n, k, got, _report(cell, base, expect))
+            assert got >= kinds.get(k, 0), (n, k, got, _report(cell, base, expect, per_key_expect))
             extra += got - kinds.get(k, 0)
         # More only from what the codec takes and the service still refuses: its own checks
         # (a goal envelope's inner message, a People2D the size of no frame, a wrong camera).
-        assert extra <= valid[n], (n, extra, valid[n], _report(cell, base, expect))
+        assert extra <= valid[n], (n, extra, valid[n], _report(cell, base, expect, per_key_expect))
     for (n, key), c in per_key_expect.items():
         now_st, b = cell.statuses[n], base[n]
         got = now_st.rejected.get(key, 0) - b.rejected.get(key, 0)
@@ -341,7 +345,14 @@ def test_every_subscribed_key_takes_fuzz_without_a_crash(cell: Cell) -> None:
     )
 
 
-def _report(cell: Cell, base: dict[str, ServiceStatus], expect: dict[str, Counter[str]]) -> str:
+def _report(
+    cell: Cell,
+    base: dict[str, ServiceStatus],
+    expect: dict[str, Counter[str]],
+    per_key: dict[tuple[str, str], int] | None = None,
+) -> str:
+    """Per service the rejections expected and counted by kind; then every (service, key) that
+    counted fewer rejections than expected, with how many it received there."""
     lines = []
     for n, kinds in expect.items():
         now_st, b = cell.statuses[n], base[n]
@@ -350,6 +361,12 @@ def _report(cell: Cell, base: dict[str, ServiceStatus], expect: dict[str, Counte
             for k in set(kinds) | set(now_st.rejected_reasons)
         }
         lines.append(f"{n}: expected {dict(kinds)} got {got}")
+    for (n, key), c in sorted((per_key or {}).items()):
+        now_st, b = cell.statuses[n], base[n]
+        got_key = now_st.rejected.get(key, 0) - b.rejected.get(key, 0)
+        if got_key < c:
+            received = now_st.received.get(key, 0) - b.received.get(key, 0)
+            lines.append(f"  short: {n} on {key}: {got_key} of {c} rejected, {received} received")
     return "\n".join(lines)
 
 
