@@ -386,8 +386,12 @@ class Node:
         self._declared.append(self.session.declare_subscriber(key_expr, feed))
 
     def count_published(self, key: str, count: int = 1) -> None:
-        """Count a publication made off the loop (see subscribe_in_thread)."""
-        call_soon(self.loop, self._count_published, key, count)
+        """Count a publication from any thread: on the loop at once, from another thread (see
+        subscribe_in_thread) through the loop, the counters' only writer."""
+        if _running_loop() is self.loop:
+            self._count_published(key, count)
+        else:
+            call_soon(self.loop, self._count_published, key, count)
 
     def _count_published(self, key: str, count: int) -> None:
         self.counters.published[key] += count
@@ -637,3 +641,10 @@ def _resolve(future: asyncio.Future[T], value: T) -> None:
 
 def new_goal_id() -> str:
     return str(uuid.uuid4())
+
+
+def _running_loop() -> asyncio.AbstractEventLoop | None:
+    try:
+        return asyncio.get_running_loop()
+    except RuntimeError:  # a thread without a running loop: Zenoh's
+        return None

@@ -121,6 +121,8 @@ def test_subscribe_in_thread_handles_off_the_loop_and_counts_bad_input_on_it(
             assert b.counters.rejected_reasons["not_msgpack"] == 1
             assert b.counters.received[key] == 4
             assert b.counters.published["relayed/" + key] == 2
+            b.count_published("on-loop")  # on the loop: counted at once, no loop turn needed
+            assert b.counters.published["on-loop"] == 1
             raw.undeclare()
 
     asyncio.run(body())
