@@ -35,6 +35,10 @@ from services.pointer.correction import HandCorrection
 
 FloatArray = NDArray[np.float64]
 
+#: A pair farther than this from the workplane origin is on no table (workplane metres); the
+#: bound also keeps the weighted sums of squares finite (1e300 m squared is infinite).
+MAX_COORD_M = 10.0
+
 
 @dataclass(frozen=True)
 class OnlineParams:
@@ -103,11 +107,18 @@ class HandOnline:
         self._map = HandCorrection.identity()
 
     def add(self, measured_xy: ArrayLike, true_xy: ArrayLike) -> HandCorrection:
-        """One pair in this map's input coordinates; the refitted map."""
+        """One pair in this map's input coordinates; the refitted map. A pair that is not
+        finite or is on no table raises ValueError and leaves what was learned as it was; so
+        does one whose fit would not be finite. A wrong but plausible pair is bounded instead."""
         g = np.asarray(measured_xy, dtype=np.float64).reshape(2)
         t = np.asarray(true_xy, dtype=np.float64).reshape(2)
         if not (np.all(np.isfinite(g)) and np.all(np.isfinite(t))):
             raise ValueError("a confirmation pair contains NaN or infinity")
+        if max(float(np.abs(g).max()), float(np.abs(t).max())) > MAX_COORD_M:
+            raise ValueError(
+                f"a confirmation pair more than {MAX_COORD_M:g} m from the workplane origin"
+            )
+        before = (self.pairs, self._w, self._sg, self._st, self._sgg, self._sgt)
         lam = self.params.forgetting
         self._w = lam * self._w + 1.0
         self._sg = lam * self._sg + g
@@ -115,7 +126,11 @@ class HandOnline:
         self._sgg = lam * self._sgg + np.outer(g, g)
         self._sgt = lam * self._sgt + np.outer(g, t)
         self.pairs += 1
-        self._map = self._fit()
+        fitted = self._fit()
+        if not np.all(np.isfinite(fitted.matrix)):
+            self.pairs, self._w, self._sg, self._st, self._sgg, self._sgt = before
+            raise ValueError("the pair would make the correction non-finite")
+        self._map = fitted
         return self._map
 
     def _fit(self) -> HandCorrection:

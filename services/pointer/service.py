@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import time
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -229,7 +230,10 @@ class Pointer:
                 f"confirmation for track {c.track_id}, the operator is {self.online.operator}"
             )
         g, t = c.gesture_point, c.target
-        new = self.online.confirm(c.hand, (g.x, g.y), (t.x, t.y))
+        try:
+            new = self.online.confirm(c.hand, (g.x, g.y), (t.x, t.y))
+        except ValueError as exc:  # on no table, a miss no pointing makes: learned nothing
+            return "implausible", str(exc)
         m = new.matrix
         pairs = self.online.hands[c.hand].pairs
         log.info(
@@ -284,6 +288,11 @@ class Pointer:
                 applied = ""
                 if mode == "deixis" and smoothed is not None:
                     smoothed, applied = self._corrected(hand, smoothed)
+                if smoothed is not None and not np.all(np.isfinite(smoothed)):
+                    # Never expected (each input is checked); a point no one can use is not
+                    # published as one, and the pointer goes on.
+                    log.error("pointer: %s %s point is not finite: %s", mode, hand, smoothed)
+                    smoothed, hit = None, replace(hit, reason="non_finite")
                 if mode == self.primary:
                     self.last_smoothed[hand] = smoothed
                 valid = smoothed is not None

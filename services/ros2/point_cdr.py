@@ -22,7 +22,10 @@ INT32 = (-(2**31), 2**31 - 1)
 
 def stamp_parts(seconds: float) -> tuple[int, int]:
     """builtin_interfaces/Time (sec, nanosec) of Unix seconds, rounded to the nanosecond;
-    ValueError for a time its int32 seconds cannot hold (before 1901 or after 2038)."""
+    ValueError for a time its int32 seconds cannot hold (before 1901 or after 2038), checked
+    before the nanoseconds are made: a huge finite stamp times 1e9 is infinite."""
+    if not (INT32[0] - 1 <= seconds <= INT32[1] + 1):  # also False for NaN
+        raise ValueError(f"stamp {seconds!r} s does not fit builtin_interfaces/Time (int32 s)")
     ns = round(seconds * 1e9)
     sec = ns // 1_000_000_000
     if not INT32[0] <= sec <= INT32[1]:

@@ -112,6 +112,18 @@ def test_bounds_hold_against_an_absurd_pair() -> None:
         h.add([np.nan, 0.0], [0.0, 0.0])
 
 
+@pytest.mark.parametrize("target", [[1e300, 0.3], [-1e200, 1e200], [0.4, 11.0]])
+def test_a_pair_on_no_table_is_refused_and_what_was_learned_stays(target: list[float]) -> None:
+    """Found by the deep fuzz run: a confirmation whose target was 1e300 m away overflowed the
+    weighted sums to infinity, the map became NaN and the pointer crashed publishing NaN."""
+    h = HandOnline(OnlineParams())
+    learned = h.add([0.4, 0.3], [0.42, 0.29])
+    with pytest.raises(ValueError, match="from the workplane origin"):
+        h.add([0.4, 0.3], target)
+    assert h.pairs == 1 and np.array_equal(h.map.matrix, learned.matrix)
+    assert np.all(np.isfinite(h.add([0.4, 0.3], [0.42, 0.29]).matrix))
+
+
 def test_reset_clears_and_a_new_operator_resets() -> None:
     online = OnlineCorrection(OnlineParams())
     miss = HandCorrection(np.array([[1.0, 0.0, 0.03], [0.0, 1.0, 0.0]]))
@@ -225,6 +237,8 @@ def test_the_pointer_learns_from_confirmations_after_its_file_correction(tmp_pat
     assert left_only.confirm(_confirmation())[0] == "wrong_hand"  # type: ignore[index]
     assert pointer.confirm(_confirmation(source="speech"))[0] == "source_off"  # type: ignore[index]
     assert pointer.confirm(_confirmation(track_id=8))[0] == "other_operator"  # type: ignore[index]
+    far = Point3(frame="workplane", x=1e300, y=0.0, z=0.0)
+    assert pointer.confirm(_confirmation(target=far, track_id=7))[0] == "implausible"  # type: ignore[index]
     assert not pointer.online.applies("right")  # type: ignore[union-attr]
     assert pointer.confirm(_confirmation(gesture_point=gesture, target=truth, track_id=7)) is None
     after = _run(pointer, person, depth, 6)
@@ -296,3 +310,22 @@ def test_the_orchestrator_confirms_a_grasp_or_a_spoken_yes() -> None:
     assert [c.source for c in sent] == ["speech"] and sent[0].stamp == 22.0
     speech.selected("g6", "pick", _selection(), 30.0)
     assert speech.heard("yes", 36.0) is False and sent[1:] == []  # too late
+
+
+def test_a_point_that_is_not_finite_is_published_invalid_and_the_pointer_goes_on(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The last guard behind the online correction's: a correction that made the point NaN
+    crashed the pointer (Point3 refuses NaN). Now that frame's point is invalid, `non_finite`."""
+    ws = WorkspaceModel.from_corners("cam0", CORNERS)
+    pointer = Pointer(load_settings(), ws)
+    shoulder = np.array([0.0, -0.2, 0.6])
+    aim = np.array([0.1, 0.1, 1.22])
+    pts = {"right_shoulder": shoulder, "right_wrist": shoulder + 0.5 * (aim - shoulder)}
+    depth, person = depth_with(pts), person_at(pts)
+    assert _run(pointer, person, depth, 6).valid
+    monkeypatch.setattr(pointer, "_corrected", lambda hand, xyz: (xyz * np.nan, ""))
+    bad = _run(pointer, person, depth, 1)
+    assert not bad.valid and bad.reason == "non_finite" and bad.point is None
+    monkeypatch.undo()
+    assert _run(pointer, person, depth, 1).valid

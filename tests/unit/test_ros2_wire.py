@@ -279,10 +279,11 @@ def test_the_services_robot_frame_gives_the_same_robot_point_as_the_pointer() ->
     assert moved.as_tuple() == pytest.approx((0.85, 0.2, 0.0))
 
 
-@pytest.mark.parametrize("at", [2.0**31, -(2.0**31) - 1.0, 1e12])
+@pytest.mark.parametrize("at", [2.0**31, -(2.0**31) - 1.0, 1e12, 1e300, -1e300])
 def test_a_stamp_int32_seconds_cannot_hold_is_a_value_error_not_a_struct_crash(at: float) -> None:
     """Found by the deep fuzz run: a RobotCommand stamped past 2038 made rosbags' serializer
-    raise struct.error and the ros2 service crashed; now conversion says what is wrong."""
+    raise struct.error and the ros2 service crashed; now conversion says what is wrong. The
+    second deep run found 1e300 s: finite, but infinite in nanoseconds (OverflowError)."""
     with pytest.raises(ValueError, match="int32"):
         point_stamped_cdr(at, "base", 0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="int32"):
