@@ -161,6 +161,8 @@ class Node:
         )
         self._declared: list[_Undeclarable] = []
         self._trimmer = Trimmer(self.loop)
+        if announce:  # a service runs for months; a tool's session is over before a trim
+            self._trimmer.every()
         self.manifest = manifest
         #: Every distinct declaration so far, in order -> whether the manifest has it.
         self.declarations: dict[Declared, bool] = {}

@@ -282,3 +282,24 @@ def test_a_flood_of_too_large_payloads_trims_the_heap_once_per_delay() -> None:
         return t.trims
 
     assert asyncio.run(body()) == (2 if _TRIM is not None else 0)
+
+
+def test_the_periodic_trim_runs_every_period_until_cancelled() -> None:
+    """A service trims its heap once a period (memory.PERIOD_S), so frame-sized holes left in
+    its arenas do not add up to an RSS that climbs for an hour; cancel() stops it."""
+    from services.runtime.memory import _TRIM, Trimmer
+
+    async def body() -> tuple[int, int]:
+        t = Trimmer(asyncio.get_running_loop())
+        t.every(0.05)
+        await asyncio.sleep(0.33)
+        ran = t.trims
+        t.cancel()
+        await asyncio.sleep(0.2)
+        return ran, t.trims - ran
+
+    ran, after_cancel = asyncio.run(body())
+    if _TRIM is None:
+        assert ran == 0
+    else:
+        assert 4 <= ran <= 7 and after_cancel == 0, (ran, after_cancel)
