@@ -18,6 +18,8 @@ is the 60-minute figure in the README.
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from services.runtime.actions.server import MAX_KEPT_RESULTS
@@ -59,5 +61,7 @@ def test_a_short_soak_keeps_goals_queues_and_fds_bounded(net: Net) -> None:
     assert report["goals_sent"] > MAX_KEPT_RESULTS, report["goals_sent"]
     # The gesture-pick server got them all; snap's other servers only the orchestrator's few.
     assert services["snap"]["goals_kept_one_server_max"] == MAX_KEPT_RESULTS, services["snap"]
-    # A minute line per service went to stderr beside the JSON on stdout.
-    assert "t=   1.0 min" in result.stderr
+    # A minute line per service went to stderr beside the JSON on stdout (at the first sample
+    # after the minute: 1.0-1.1 min on a loaded host), with the shared memory beside the RSS.
+    assert re.search(r"t=\s+1\.[01] min", result.stderr), result.stderr[-2000:]
+    assert re.search(r"pose\s+rss\s+[\d.]+ MB \(shm\s+[\d.]+ of\s+[\d.]+\)", result.stderr)
