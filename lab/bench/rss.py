@@ -19,19 +19,28 @@ from services.launch import LocalCell
 INTERVAL_S = 0.2
 
 
-def rss_bytes(pid: int, descendants: bool = True) -> int | None:
-    """RSS of a process (and its descendants); None once it is gone."""
+def _tree(pid: int, descendants: bool) -> list[psutil.Process] | None:
+    """The process and (optionally) every process it started; None once it is gone."""
     try:
         proc = psutil.Process(pid)
-        total = int(proc.memory_info().rss)
-        for child in proc.children(recursive=True) if descendants else []:
-            try:
-                total += int(child.memory_info().rss)
-            except (psutil.NoSuchProcess, psutil.AccessDenied):
-                continue
-        return total
+        return [proc, *(proc.children(recursive=True) if descendants else [])]
     except (psutil.NoSuchProcess, psutil.AccessDenied):
         return None
+
+
+def _rss(proc: psutil.Process) -> int | None:
+    try:
+        return int(proc.memory_info().rss)
+    except (psutil.NoSuchProcess, psutil.AccessDenied):
+        return None
+
+
+def rss_bytes(pid: int, descendants: bool = True) -> int | None:
+    """RSS of a process (and its descendants); None once it is gone."""
+    procs = _tree(pid, descendants)
+    if procs is None or (first := _rss(procs[0])) is None:
+        return None
+    return first + sum(r for p in procs[1:] if (r := _rss(p)) is not None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,17 +101,14 @@ def _shm_segments(pid: int) -> dict[tuple[str, int], int]:
 
 def memory_parts(pid: int, descendants: bool = True) -> MemoryParts | None:
     """The split of `rss_bytes`; without /proc's split, everything counts as private (anon)."""
-    try:
-        procs = [psutil.Process(pid)]
-        procs += procs[0].children(recursive=True) if descendants else []
-    except (psutil.NoSuchProcess, psutil.AccessDenied):
+    procs = _tree(pid, descendants)
+    if procs is None:
         return None
     rss = anon = file = shmem = 0
     segments: dict[tuple[str, int], int] = {}
     for i, proc in enumerate(procs):
-        try:
-            total = int(proc.memory_info().rss)
-        except (psutil.NoSuchProcess, psutil.AccessDenied):
+        total = _rss(proc)
+        if total is None:
             if i == 0:
                 return None
             continue

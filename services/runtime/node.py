@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import os
+import threading
 import time
 import uuid
 import weakref
@@ -144,6 +145,7 @@ class Node:
         self.instance = instance or f"{os.uname().nodename.split('.')[0]}-{os.getpid()}"
         self.instance = "".join(c if c.isalnum() or c in "_.-" else "-" for c in self.instance)
         self.loop = asyncio.get_running_loop()
+        self._loop_thread = threading.get_ident()  # made on its loop: the counters' writer
         self.counters = Counters()
         self.metrics: dict[str, float] = {}
         #: Rates reported as metrics at each status, so they fall when the events stop.
@@ -390,7 +392,7 @@ class Node:
     def count_published(self, key: str, count: int = 1) -> None:
         """Count a publication from any thread: on the loop at once, from another thread (see
         subscribe_in_thread) through the loop, the counters' only writer."""
-        if _running_loop() is self.loop:
+        if threading.get_ident() == self._loop_thread:
             self._count_published(key, count)
         else:
             call_soon(self.loop, self._count_published, key, count)
@@ -643,10 +645,3 @@ def _resolve(future: asyncio.Future[T], value: T) -> None:
 
 def new_goal_id() -> str:
     return str(uuid.uuid4())
-
-
-def _running_loop() -> asyncio.AbstractEventLoop | None:
-    try:
-        return asyncio.get_running_loop()
-    except RuntimeError:  # a thread without a running loop: Zenoh's
-        return None
