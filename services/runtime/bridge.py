@@ -1,10 +1,11 @@
 """Zenoh callbacks -> asyncio: bounded queues with an explicit policy and drop counters.
 
 Zenoh has no asyncio API. Its callbacks run on Zenoh's threads, so they only copy the payload
-and hand it to the event loop with `call_soon_threadsafe`; decoding and validation happen on the
-loop, after the queue policy has dropped what would be stale anyway. A payload over the key's size
-limit is never copied: its length is read from Zenoh's buffer, and only the key and the length
-reach the loop, to be counted as `too_large`.
+into a bounded inbox and wake the event loop; decoding and validation happen on the loop, where
+the queue policy then drops what would be stale anyway. A payload over the key's size limit is
+never copied: its length is read from Zenoh's buffer, and only the key and the length reach the
+loop, to be counted as `too_large`. When the loop falls behind a flood, the inbox stops taking
+samples at its bound and counts the rest as dropped, so memory stays bounded.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import asyncio
 import threading
 import time
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
@@ -43,6 +44,94 @@ class Received(Generic[M]):
 
 T = TypeVar("T")
 
+#: What one subscription may hold between Zenoh's threads and the loop while the loop is behind:
+#: 4096 samples is 2 min of a 30 fps stream, far more than any burst that a loop which keeps up
+#: ever sees; the byte bound is a few frames' worth of the largest payloads.
+INBOX_MAX_ITEMS = 4096
+INBOX_MAX_BYTES = 64 * 1024 * 1024
+#: Samples handed to the loop per callback, so a backlog does not hold the loop in one go.
+INBOX_BATCH = 256
+
+
+@dataclass(frozen=True, slots=True)
+class TooLarge:
+    """An oversized payload's key and error: all that crosses to the loop for it."""
+
+    key: str
+    err: DecodeError
+
+
+class Inbox:
+    """Zenoh threads -> the loop, bounded: one wake-up per batch rather than per sample.
+
+    `offer` runs on Zenoh's threads and never blocks on the loop. Past `max_items` samples or
+    `max_bytes` of payload waiting (one sample is always taken, whatever its size), a sample
+    is not copied but counted per key, and `on_overflow(key, n)` reports it on the loop.
+    """
+
+    def __init__(
+        self,
+        loop: asyncio.AbstractEventLoop,
+        deliver: Callable[[RawSample | TooLarge], None],
+        on_overflow: Callable[[str, int], None],
+        max_items: int = INBOX_MAX_ITEMS,
+        max_bytes: int = INBOX_MAX_BYTES,
+    ) -> None:
+        if max_items < 1 or max_bytes < 1:
+            raise ValueError("inbox bounds must be >= 1")
+        self._loop = loop
+        self._deliver = deliver
+        self._on_overflow = on_overflow
+        self._max_items = max_items
+        self._max_bytes = max_bytes
+        self._lock = threading.Lock()
+        self._items: deque[RawSample | TooLarge] = deque()
+        self._bytes = 0
+        self._overflow: Counter[str] = Counter()
+        self._scheduled = False
+        #: The most samples ever waiting at once, for tests and the soak's queue figures.
+        self.high_water = 0
+
+    def offer(self, sample: zenoh.Sample, limit: int | None) -> None:
+        """Zenoh-thread side. Raises RuntimeError once the loop is closed."""
+        key = str(sample.key_expr)
+        err = too_large(sample.payload, limit)
+        size = 0 if err is not None else len(sample.payload)
+        with self._lock:
+            if self._items and (
+                len(self._items) >= self._max_items or self._bytes + size > self._max_bytes
+            ):
+                self._overflow[key] += 1
+                return  # a drain is scheduled: the queue is not empty
+            if err is not None:
+                self._items.append(TooLarge(key, err))
+            else:
+                raw = RawSample(key, sample.payload.to_bytes(), str(sample.encoding), time.time())
+                self._items.append(raw)
+                self._bytes += size
+            self.high_water = max(self.high_water, len(self._items))
+            if self._scheduled:
+                return
+            self._scheduled = True
+        self._loop.call_soon_threadsafe(self._drain)
+
+    def pending(self) -> int:
+        return len(self._items)
+
+    def _drain(self) -> None:
+        with self._lock:
+            batch = [self._items.popleft() for _ in range(min(INBOX_BATCH, len(self._items)))]
+            self._bytes -= sum(len(i.payload) for i in batch if isinstance(i, RawSample))
+            overflow, self._overflow = self._overflow, Counter()
+            more = bool(self._items)
+            self._scheduled = more
+        if more:
+            self._loop.call_soon(self._drain)
+        for key, n in overflow.items():
+            self._on_overflow(key, n)
+        for item in batch:
+            self._deliver(item)
+
 
 class RawQueue(Generic[T]):
     """A bounded queue fed from Zenoh threads. Overflow drops (and counts) per the policy.
@@ -61,9 +150,12 @@ class RawQueue(Generic[T]):
         convert: Callable[[RawSample], T | None],
         limit: int | None = None,
         on_too_large: Callable[[str, DecodeError], None] | None = None,
+        on_overflow: Callable[[str, int], None] | None = None,
+        inbox_items: int = INBOX_MAX_ITEMS,
+        inbox_bytes: int = INBOX_MAX_BYTES,
     ) -> None:
         """`limit`: the largest payload in bytes; a bigger one goes to `on_too_large` (on the
-        loop) uncopied."""
+        loop) uncopied. `on_overflow` (default `on_drop`) counts what the full inbox refused."""
         if maxsize < 1:
             raise ValueError("queue size must be >= 1")
         if limit is not None and on_too_large is None:
@@ -78,26 +170,27 @@ class RawQueue(Generic[T]):
         self._on_drop = on_drop
         self._convert = convert
         self._closed = False
+        self._inbox = Inbox(loop, self._put, on_overflow or on_drop, inbox_items, inbox_bytes)
+
+    @property
+    def inbox(self) -> Inbox:
+        return self._inbox
 
     def feed(self, sample: zenoh.Sample) -> None:
-        """Zenoh-thread side: copy out of Zenoh and schedule; never block, never raise."""
+        """Zenoh-thread side: copy out of Zenoh into the inbox; never block, never raise."""
         if self._closed:
             return
         try:
-            err = too_large(sample.payload, self._limit)
-            if err is not None:
-                assert self._on_too_large is not None
-                self._loop.call_soon_threadsafe(self._on_too_large, str(sample.key_expr), err)
-                return
-            item = RawSample(
-                str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding), time.time()
-            )
-            self._loop.call_soon_threadsafe(self._put, item)
+            self._inbox.offer(sample, self._limit)
         except RuntimeError:  # loop closed during shutdown
             self._closed = True
 
-    def _put(self, raw: RawSample) -> None:
+    def _put(self, raw: RawSample | TooLarge) -> None:
         if self._closed:
+            return
+        if isinstance(raw, TooLarge):
+            assert self._on_too_large is not None
+            self._on_too_large(raw.key, raw.err)
             return
         item = self._convert(raw)
         if item is None:
@@ -121,7 +214,8 @@ class RawQueue(Generic[T]):
         return self._items.popleft()[1]
 
     def pending(self) -> int:
-        return len(self._items)
+        """Samples waiting: validated in the queue plus raw in the inbox."""
+        return len(self._items) + self._inbox.pending()
 
     def close(self) -> None:
         self._closed = True

@@ -32,7 +32,7 @@ class RateLimitedLog:
         self._last: dict[tuple[str, str], float] = {}
         self._suppressed: dict[tuple[str, str], int] = {}
 
-    def warn(self, kind: str, key: str, detail: str) -> bool:
+    def warn(self, kind: str, key: str, detail: str, what: str = "bad input") -> bool:
         """Returns True when the record was written."""
         now = time.monotonic()
         slot = (kind, key)
@@ -45,7 +45,7 @@ class RateLimitedLog:
             self._forget(now)
         self._last[slot] = now
         more = f" ({suppressed} more since last report)" if suppressed else ""
-        self._logger.warning("dropped bad input on %s: %s: %s%s", key, kind, detail[:500], more)
+        self._logger.warning("dropped %s on %s: %s: %s%s", what, key, kind, detail[:500], more)
         return True
 
     def _forget(self, now: float) -> None:

@@ -26,12 +26,14 @@ from schemas.base import Message
 from schemas.codec import DecodeError, blob_layout, decode, encode
 from schemas.status import ServiceStatus
 from services.runtime.bridge import (
+    Inbox,
     Policy,
     RawQueue,
     RawSample,
     RawSubscription,
     Received,
     Subscription,
+    TooLarge,
     call_soon,
     decoder,
     too_large,
@@ -220,6 +222,13 @@ class Node:
     def drop(self, key: str, count: int = 1) -> None:
         self.counters.dropped[key] += count
 
+    def overflow(self, key: str, count: int) -> None:
+        """Samples a full inbox refused (the loop fell behind): dropped, counted and logged."""
+        self.drop(key, count)
+        self._bad_log.warn(
+            "backlog", key, f"{count} sample(s) dropped: the loop is behind", what="input"
+        )
+
     def rate_meter(self, name: str) -> RateMeter:
         """A rate reported as `metrics[name]`, computed at each status (0 once events stop)."""
         return self.rates.setdefault(name, RateMeter())
@@ -296,7 +305,9 @@ class Node:
         received, bad = self._counting(key_expr)
         convert = decoder(cls, bad, received)
         limit = self.payload_limit(cls)
-        queue = RawQueue(self.loop, policy, maxsize, self.drop, convert, limit, bad)
+        queue = RawQueue(
+            self.loop, policy, maxsize, self.drop, convert, limit, bad, on_overflow=self.overflow
+        )
         self._queues.add(queue)
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
         self._declared.append(zsub)
@@ -331,7 +342,7 @@ class Node:
         self.note("subscribe", key_expr, policy=policy, queue=_size(policy, maxsize))
         limit = self.payload_limit(None)
         queue: RawQueue[RawSample] = RawQueue(
-            self.loop, policy, maxsize, self.drop, _as_is, limit, self.reject
+            self.loop, policy, maxsize, self.drop, _as_is, limit, self.reject, self.overflow
         )
         self._queues.add(queue)
         zsub = self.session.declare_subscriber(key_expr, queue.feed)
@@ -344,15 +355,19 @@ class Node:
         self.note("subscribe", key_expr)
         limit = self.settings.zenoh.max_payload_bytes
 
+        def deliver(item: RawSample | TooLarge) -> None:
+            if isinstance(item, TooLarge):
+                self.reject(item.key, item.err)
+            else:
+                callback(item)
+
+        inbox = Inbox(self.loop, deliver, self.overflow)
+
         def feed(sample: zenoh.Sample) -> None:
-            err = too_large(sample.payload, limit)
-            if err is not None:
-                call_soon(self.loop, self.reject, str(sample.key_expr), err)
-                return
-            raw = RawSample(
-                str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding), time.time()
-            )
-            call_soon(self.loop, callback, raw)
+            try:
+                inbox.offer(sample, limit)
+            except RuntimeError:  # loop closed during shutdown
+                pass
 
         self._declared.append(self.session.declare_subscriber(key_expr, feed))
 

@@ -303,3 +303,73 @@ def test_the_periodic_trim_runs_every_period_until_cancelled() -> None:
         assert ran == 0
     else:
         assert 4 <= ran <= 7 and after_cancel == 0, (ran, after_cancel)
+
+
+def test_a_loop_that_falls_behind_a_flood_holds_a_bounded_inbox_and_counts_the_rest(
+    net: Net, hub: object
+) -> None:
+    """The Zenoh thread stops copying at the inbox bound; what it refused is counted as dropped
+    on the key and logged, and the subscription serves on once the loop catches up."""
+    from services.runtime import bridge
+
+    async def body() -> None:
+        async with _pair(net) as (a, b):
+            key = keys.feedback_say("demo")
+            sub = b.subscribe(key, Say, Policy.FIFO, maxsize=100_000)
+            pub = a.publisher(key, block=True)  # Zenoh itself must not drop: only the inbox may
+            await asyncio.sleep(0.3)
+            sent = bridge.INBOX_MAX_ITEMS + 3000
+            for i in range(sent):  # the loop is busy here: nothing is drained meanwhile
+                pub.put(say(str(i)))
+            time.sleep(1.5)  # still blocking the loop while Zenoh delivers
+            (queue,) = list(b._queues)
+            assert queue.inbox.high_water == bridge.INBOX_MAX_ITEMS
+            got = await _collect(sub, bridge.INBOX_MAX_ITEMS, timeout=10.0)
+            assert [g.msg.text for g in got[:2]] == ["0", "1"]  # the oldest are kept, in order
+            assert len(got) == bridge.INBOX_MAX_ITEMS
+            assert b.counters.dropped[key] == sent - bridge.INBOX_MAX_ITEMS
+            assert b.counters.received[key] == bridge.INBOX_MAX_ITEMS
+            pub.put(say("after"))
+            assert [g.msg.text for g in await _collect(sub, 1)] == ["after"]
+            assert queue.pending() == 0
+
+    asyncio.run(body())
+
+
+def test_the_inbox_byte_bound_refuses_uncopied_and_always_takes_one(net: Net, hub: object) -> None:
+    """Past the byte bound a sample is counted, not copied; an empty inbox takes any sample."""
+    from services.runtime.bridge import RawQueue, RawSample
+
+    async def body() -> None:
+        loop = asyncio.get_running_loop()
+        settings = net.settings()
+        a = Node("alpha", settings, announce=False)
+        dropped: list[tuple[str, int]] = []
+        queue: RawQueue[RawSample] = RawQueue(
+            loop,
+            Policy.FIFO,
+            100,
+            lambda k, n: dropped.append((k, n)),
+            lambda raw: raw,
+            inbox_bytes=25_000,
+        )
+        zsub = a.session.declare_subscriber("deixis/demo/test/bytes", queue.feed)
+        try:
+            await asyncio.sleep(0.5)
+            for size in (30_000, 10, 20_000, 10):  # the first is over the bound but alone
+                a.session.put("deixis/demo/test/bytes", b"\x00" * size)
+            time.sleep(1.0)  # the loop is blocked: all four wait for the drain
+            assert queue.inbox.pending() == 1 and queue.inbox.high_water == 1
+            await asyncio.sleep(0.3)
+            a.session.put("deixis/demo/test/bytes", b"\x00" * 20_000)
+            a.session.put("deixis/demo/test/bytes", b"\x00" * 10)
+            await asyncio.sleep(0.5)
+            sizes = [len((await queue.get()).payload) for _ in range(queue.pending())]
+            assert sizes == [30_000, 20_000, 10]
+            assert sum(n for _, n in dropped) == 3
+        finally:
+            zsub.undeclare()
+            queue.close()
+            await a.close()
+
+    asyncio.run(body())
