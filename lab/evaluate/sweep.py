@@ -38,6 +38,7 @@ def scenario_entry(
         "services_clean": None,
         "wall_time_s": None,
         "rays": None,
+        "online_correction": None,
         "failed": error,
     }
     if summary is not None:
@@ -50,8 +51,57 @@ def scenario_entry(
             services_clean=bool(summary["services_clean"]),
             wall_time_s=summary["wall_time_s"],
             rays=summary.get("rays"),
+            online_correction=_online_brief(summary.get("online_correction")),
         )
     return entry
+
+
+def _online_brief(online: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """A scenario's online-correction figures without the per-gesture sequence."""
+    if online is None:
+        return None
+    out: dict[str, Any] = {"split": online["split"]}
+    for role in ROLES:
+        if role in online:
+            out[role] = {k: v for k, v in online[role].items() if k != "sequence"}
+    return out
+
+
+#: The online-correction figures the sweep summarises, per hand: after and before the split.
+ONLINE_FIGURES = (
+    "mean_error_after_m",
+    "mean_error_before_m",
+    "uncorrected_error_after_m",
+    "uncorrected_error_before_m",
+)
+
+
+def online_stats(
+    entries: Sequence[Mapping[str, Any]], roles: Sequence[str]
+) -> dict[str, Any] | None:
+    """Per hand, the distribution over the scenarios of each online-correction figure (deixis
+    after and before the split-th confirmation, and the same frames uncorrected); None when no
+    scenario ran with --online-correction."""
+    runs = [e for e in entries if e.get("online_correction")]
+    if not runs:
+        return None
+    out: dict[str, Any] = {"split": runs[0]["online_correction"]["split"], "scenarios": len(runs)}
+    for role in roles:
+        out[role] = {}
+        for fig in ONLINE_FIGURES:
+            got = []
+            for e in runs:
+                v = e["online_correction"].get(role, {}).get(fig)
+                if v is not None:
+                    got.append((int(e["index"]), float(v)))
+            s = spread(got)
+            out[role][fig] = {
+                "scenarios": s["scenarios"],
+                "median": s["median"],
+                "p90": s["p90"],
+                "worst": s["max"],
+            }
+    return out
 
 
 def mean_error(entry: Mapping[str, Any], mode: str, role: str) -> float | None:
@@ -110,6 +160,9 @@ def sweep_stats(entries: Sequence[Mapping[str, Any]], roles: Sequence[str]) -> d
     }
     out["distribution"] = dist
     out["rays"] = ray_stats(entries, roles)
+    online = online_stats(entries, roles)
+    if online is not None:
+        out["online_correction"] = online
     return out
 
 
@@ -193,6 +246,19 @@ def human(result: Mapping[str, Any]) -> str:
             )
         parts.append(f"deixis beats the reference in {pct_text(share)}")
         lines.append(f"{role}: " + ", ".join(parts))
+    online = sw.get("online_correction")
+    if online is not None:
+        for role in sw["beats_share"]:
+            got = online.get(role, {})
+            after, raw = got.get("mean_error_after_m"), got.get("uncorrected_error_after_m")
+            if after is None or raw is None or not after["scenarios"]:
+                continue
+            lines.append(
+                f"{role}, online correction after {online['split']} confirmations "
+                f"({after['scenarios']} scenarios): median {_cm(after['median'])} / p90 "
+                f"{_cm(after['p90'])} / worst {_cm(after['worst'])} cm; the same frames "
+                f"uncorrected median {_cm(raw['median'])} cm"
+            )
     return "\n".join(lines)
 
 

@@ -23,7 +23,7 @@ from lab.evaluate.scenarios import (
     protocol_config,
     view_problems,
 )
-from lab.evaluate.sweep import markdown, scenario_entry, sweep_stats
+from lab.evaluate.sweep import human, markdown, scenario_entry, sweep_stats
 from lab.evaluate.sweep_cmd import run_sweep, sweep_options
 from lab.evaluate.sweep_plots import plot_sweep
 from services.sim.cell import SimulatedCell
@@ -346,3 +346,58 @@ def test_ray_models_are_summarised_over_the_scenarios_that_measured_them(
         }
     )
     assert "## Ray models" in text and "elbow_wrist" in text
+
+
+def _online(after: float | None, raw_after: float, before: float = 0.05) -> dict[str, Any]:
+    """An `online_correction` summary as `accuracy.online_summary` makes it, one hand."""
+    return {
+        "split": 20,
+        "dominant": {
+            "side": "right",
+            "confirmations": 30,
+            "mean_error_before_m": before,
+            "mean_error_after_m": after,
+            "uncorrected_error_before_m": before,
+            "uncorrected_error_after_m": raw_after,
+            "gestures_before": 20,
+            "gestures_after": 10 if after is not None else 0,
+            "sequence": [{"index": 0, "mean_error_m": before}],
+        },
+    }
+
+
+def test_online_correction_is_summarised_over_the_scenarios_that_ran_it(
+    drawn: list[Scenario],
+) -> None:
+    """Each scenario keeps its figures (not the per-gesture sequence); the sweep gives their
+    distribution per hand, over the scenarios that have the figure; no runs, no key."""
+    plain = sweep_stats(_entries(drawn), ["dominant", "non_dominant"])
+    assert "online_correction" not in plain
+    both = {"dominant": _hand(0.03), "non_dominant": _hand(0.06)}
+    entries = [
+        scenario_entry(
+            drawn[0], {**_summary(both, both), "online_correction": _online(0.02, 0.04)}
+        ),
+        scenario_entry(
+            drawn[1], {**_summary(both, both), "online_correction": _online(0.01, 0.06)}
+        ),
+        scenario_entry(
+            drawn[2], {**_summary(both, both), "online_correction": _online(None, 0.05)}
+        ),
+        scenario_entry(drawn[3], None, "pose exited early"),
+    ]
+    assert "sequence" not in entries[0]["online_correction"]["dominant"]
+    assert entries[0]["online_correction"]["dominant"]["mean_error_after_m"] == 0.02
+    assert entries[3]["online_correction"] is None
+    sw = sweep_stats(entries, ["dominant", "non_dominant"])
+    online = sw["online_correction"]
+    assert online["split"] == 20 and online["scenarios"] == 3
+    after = online["dominant"]["mean_error_after_m"]
+    assert after["scenarios"] == 2 and after["median"] == pytest.approx(0.015)
+    assert after["worst"] == pytest.approx(0.02)
+    raw = online["dominant"]["uncorrected_error_after_m"]
+    assert raw["scenarios"] == 3 and raw["median"] == pytest.approx(0.05)
+    assert online["non_dominant"]["mean_error_after_m"]["scenarios"] == 0
+    text = human({"sweep": sw, "scenario_seed": 2026})
+    assert "dominant, online correction after 20 confirmations (2 scenarios): median 1.50" in text
+    assert "non_dominant, online" not in text
