@@ -226,6 +226,30 @@ def ray_markdown(rays: Mapping[str, Any], roles: Sequence[str]) -> list[str]:
     ]
 
 
+def online_markdown(online: Mapping[str, Any] | None, roles: Sequence[str]) -> list[str]:
+    """sweep.md's online-correction section (none without --online-correction)."""
+    if online is None:
+        return []
+    rows: list[list[object]] = []
+    for role in roles:
+        for fig in ONLINE_FIGURES:
+            d = online.get(role, {}).get(fig)
+            if d is None:
+                continue
+            rows.append(
+                [role, fig, d["scenarios"], _cm(d["median"]), _cm(d["p90"]), _cm(d["worst"])]
+            )
+    return [
+        f"## Online correction (before and after the {online['split']}th confirmation)",
+        "",
+        "Deixis's mean error per scenario with `pointer.online_correction` learning from each "
+        "confirmed gesture, and the same frames uncorrected (cm), over the scenarios.",
+        "",
+        md_table(["hand", "figure", "n", "median", "p90", "worst"], rows),
+        "",
+    ]
+
+
 def _cm(value: float | None) -> str:
     return "-" if value is None else f"{value * 100:.2f}"
 
@@ -297,6 +321,7 @@ def markdown(result: Mapping[str, Any]) -> str:
     header += ["deixis beats reference", "unscored scenarios"]
     lines += [md_table(header, rows), ""]
     lines += ray_markdown(sw.get("rays") or {}, roles)
+    lines += online_markdown(sw.get("online_correction"), roles)
     lines += ["## Per scenario", ""]
     srows: list[list[object]] = []
     for e in result["scenarios"]:

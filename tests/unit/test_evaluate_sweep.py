@@ -401,3 +401,16 @@ def test_online_correction_is_summarised_over_the_scenarios_that_ran_it(
     text = human({"sweep": sw, "scenario_seed": 2026})
     assert "dominant, online correction after 20 confirmations (2 scenarios): median 1.50" in text
     assert "non_dominant, online" not in text
+    md = markdown(
+        {"scenarios": entries, "sweep": sw, "scenario_seed": 2026, "samples_per_target": 20}
+    )
+    assert "## Online correction (before and after the 20th confirmation)" in md
+    assert "| dominant | mean_error_after_m | 2 | 1.50 |" in md
+    assert "## Online correction" not in markdown(
+        {
+            "scenarios": _entries(drawn),
+            "sweep": plain,
+            "scenario_seed": 2026,
+            "samples_per_target": 5,
+        }
+    )
