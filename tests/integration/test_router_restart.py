@@ -178,15 +178,31 @@ def service_rss(up_pid: int) -> dict[str, int]:
     return out
 
 
+def settled_rss(up_pid: int, seconds: float = 5.0) -> dict[str, int]:
+    """The least RSS per service over `seconds` of samples: the camera's heap swings by tens of
+    MB between its once-a-minute trims (frame buffers freed on several threads), so one sample
+    can land on a swing; memory that was kept, a buffered backlog, is in every sample."""
+    least: dict[str, int] = {}
+    deadline = time.monotonic() + seconds
+    while True:
+        for name, rss in service_rss(up_pid).items():
+            least[name] = min(rss, least.get(name, rss))
+        if time.monotonic() >= deadline:
+            return least
+        time.sleep(0.25)
+
+
 def outage_and_back(
     router: Router, observer: Observer, outage_s: float, during: dict[str, int] | None = None
 ) -> tuple[float, dict[str, float | None]]:
-    """Kill the router, wait `outage_s`, start it again; `during` gets the services' RSS just
-    before the restart (given the `up` process in `up_pid`)."""
+    """Kill the router, wait `outage_s`, start it again; `during` gets the services' settled
+    RSS over the outage's last 5 s (given the `up` process in `up_pid`)."""
     router.kill()
-    time.sleep(outage_s)
-    if during is not None:
-        during.update(service_rss(during.pop("up_pid")))
+    if during is None:
+        time.sleep(outage_s)
+    else:
+        time.sleep(max(0.0, outage_s - 5.0))
+        during.update(settled_rss(during.pop("up_pid"), min(5.0, outage_s)))
     back = router.start()
     return back, observer.wait_all(back, RESUME_S + 8.0)
 
@@ -231,7 +247,7 @@ def test_a_30_s_router_outage_buffers_nothing(
     back, resumed = outage_and_back(router, observer, 30.0, during)
     check_resumed(resumed, observer, back)
     time.sleep(2.0)
-    after = service_rss(up.pid)
+    after = settled_rss(up.pid)
     mb = {s: [round(r[s] / 1e6, 1) for r in (before, during, after)] for s in before}
     print("RSS MB before, at the end of the outage, after:", mb)
     grown = {s: v for s, v in mb.items() if max(v[1:]) > 1.10 * v[0]}
