@@ -89,11 +89,14 @@ class Inbox:
         self._bytes = 0
         self._overflow: Counter[str] = Counter()
         self._scheduled = False
-        #: The most samples ever waiting at once, for tests and the soak's queue figures.
+        #: The most samples ever waiting at once (the bound's proof in tests).
         self.high_water = 0
+        self._loop_gone = False
 
-    def offer(self, sample: zenoh.Sample, limit: int | None) -> None:
-        """Zenoh-thread side. Raises RuntimeError once the loop is closed."""
+    def offer(self, sample: zenoh.Sample, limit: int | None) -> bool:
+        """Zenoh-thread side; never raises. False once the loop is closed (shutdown)."""
+        if self._loop_gone:
+            return False
         key = str(sample.key_expr)
         err = too_large(sample.payload, limit)
         size = 0 if err is not None else len(sample.payload)
@@ -102,7 +105,7 @@ class Inbox:
                 len(self._items) >= self._max_items or self._bytes + size > self._max_bytes
             ):
                 self._overflow[key] += 1
-                return  # a drain is scheduled: the queue is not empty
+                return True  # a drain is scheduled: the queue is not empty
             if err is not None:
                 self._items.append(TooLarge(key, err))
             else:
@@ -111,9 +114,14 @@ class Inbox:
                 self._bytes += size
             self.high_water = max(self.high_water, len(self._items))
             if self._scheduled:
-                return
+                return True
             self._scheduled = True
-        self._loop.call_soon_threadsafe(self._drain)
+        try:
+            self._loop.call_soon_threadsafe(self._drain)
+        except RuntimeError:  # the loop closed during shutdown
+            self._loop_gone = True
+            return False
+        return True
 
     def pending(self) -> int:
         return len(self._items)
@@ -178,11 +186,7 @@ class RawQueue(Generic[T]):
 
     def feed(self, sample: zenoh.Sample) -> None:
         """Zenoh-thread side: copy out of Zenoh into the inbox; never block, never raise."""
-        if self._closed:
-            return
-        try:
-            self._inbox.offer(sample, self._limit)
-        except RuntimeError:  # loop closed during shutdown
+        if not self._closed and not self._inbox.offer(sample, self._limit):
             self._closed = True
 
     def _put(self, raw: RawSample | TooLarge) -> None:

@@ -364,10 +364,7 @@ class Node:
         inbox = Inbox(self.loop, deliver, self.overflow)
 
         def feed(sample: zenoh.Sample) -> None:
-            try:
-                inbox.offer(sample, limit)
-            except RuntimeError:  # loop closed during shutdown
-                pass
+            inbox.offer(sample, limit)
 
         self._declared.append(self.session.declare_subscriber(key_expr, feed))
 
