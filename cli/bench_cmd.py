@@ -79,7 +79,8 @@ def register(p: argparse.ArgumentParser) -> None:
     b.add_argument("--frames", type=count, default=200, help="in-process inference runs")
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
     b = bench.add_parser(
-        "ros2", help="what the ROS 2 node adds: PointedPoint -> PointStamped at a subscriber"
+        "ros2",
+        help="what ROS 2 adds to a pointed point: PointedPoint -> PointStamped at a subscriber",
     )
     add_settings_args(b)
     b.add_argument("--seconds", type=positive, default=10.0, help="measured window (default 10)")
@@ -87,6 +88,13 @@ def register(p: argparse.ArgumentParser) -> None:
         "--pipeline",
         action="store_true",
         help="the pointer's own points, with camera, pose and pointer running beside the node",
+    )
+    b.add_argument(
+        "--via",
+        choices=["pointer", "node"],
+        default="pointer",
+        help="who puts the PointStamped (ros2.points_from): the pointer itself (default) or the "
+        "ros2 node, relaying",
     )
     b.add_argument("--json", action="store_true", help="print the report as one JSON line")
     b = bench.add_parser(

@@ -18,7 +18,7 @@ from schemas.interaction import Transcript
 from schemas.status import ServiceStatus
 from services.calibrate.manifest import MANIFEST as CALIBRATE
 from services.registry import manifests as service_manifests
-from services.ros2.names import graph_key
+from services.rmw.names import graph_key
 from services.runtime.manifest import (
     KeyUse,
     Manifest,

@@ -43,6 +43,13 @@ class Settings(Section):
     view: ViewSettings = Field(default_factory=ViewSettings)
     status_interval_s: float = Field(default=1.0, gt=0)
 
+    @property
+    def pointer_publishes_ros2(self) -> bool:
+        """Whether the pointer puts its points on the ROS 2 topics itself (and the ros2 node
+        does not): the cell runs the ros2 service and `ros2.points_from` is "pointer". Every
+        service reads the same cell file, so the two always agree on who does."""
+        return self.ros2.points_from == "pointer" and "ros2" in self.services
+
     @field_validator("cell")
     @classmethod
     def _cell_is_chunk(cls, value: str) -> str:

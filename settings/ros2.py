@@ -7,6 +7,7 @@ namespace; TF frame ids are single names. Rates in hertz.
 from __future__ import annotations
 
 import re
+from typing import Literal
 
 from pydantic import Field, field_validator
 
@@ -67,6 +68,14 @@ class Ros2Settings(Section):
     domain_id: int = Field(default=0, ge=0, le=232, description="ROS_DOMAIN_ID")
     namespace: str = Field(default="/deixis", description="the node's namespace ('/' for none)")
     node_name: str = Field(default="deixis", description="the node's name")
+    points_from: Literal["pointer", "node"] = Field(
+        default="pointer",
+        description="who puts the pointed points on their ROS 2 topics when the cell runs ros2 "
+        "(`services`): the pointer itself, as its own ROS 2 node (no relay hop), or this node",
+    )
+    pointer_node_name: str = Field(
+        default="deixis_pointer", description="the pointer's node name, with points_from=pointer"
+    )
     enclave: str = Field(default="/", description="SROS enclave ('/' for none)")
     camera_frame: str = Field(
         default="deixis_camera", description="TF frame id of the camera (camera:{cam} points)"
@@ -88,7 +97,9 @@ class Ros2Settings(Section):
             raise ValueError(f"namespace {value!r}: no trailing '/'")
         return check_ros_name(value, "namespace")
 
-    @field_validator("node_name", "camera_frame", "workplane_frame", "robot_frame")
+    @field_validator(
+        "node_name", "pointer_node_name", "camera_frame", "workplane_frame", "robot_frame"
+    )
     @classmethod
     def _token(cls, value: str) -> str:
         if not _TOKEN.match(value):

@@ -1,20 +1,24 @@
-"""`deixis bench ros2`: what the ROS 2 node adds to a pointed point's way to a subscriber.
+"""`deixis bench ros2`: what ROS 2 adds to a pointed point's way to a subscriber.
 
-The ros2 service runs as a real process around the benchmark's hub. A publisher session (the
-pointer's stand-in) puts a PointedPoint on the pointer key 30 times a second; a second session,
-the subscriber, stamps both the PointedPoint and the PointStamped the node makes of it (matched by
-the header stamp). Both reach the subscriber over the network, as they would a ROS user's PC, so
-the added latency (the PointStamped's arrival minus the PointedPoint's) is what the node puts on
-the pipeline: its decode, convert, CDR, put and the one hop more.
+The cell runs the ros2 service, as a real process around the benchmark's hub. A publisher session
+(the pointer's stand-in) puts a PointedPoint on the pointer key 30 times a second; a second
+session, the subscriber, stamps both the PointedPoint and its PointStamped (matched by the header
+stamp). Both reach the subscriber over the network, as they would a ROS user's PC, so the added
+latency (the PointStamped's arrival minus the PointedPoint's) is what ROS 2 puts on the pipeline.
+
+`--via pointer` (the default, as `ros2.points_from`): the stand-in does what the pointer does,
+the PointStamped put by the same session right after the PointedPoint
+(`services/pointer/ros_points.py`): the CDR, the put and nothing else. `--via node`: the ros2
+node relays them: its decode, convert, CDR, put and the one hop more.
 
 `--pipeline`: the points are the pointer's own, from camera, pose and pointer running (the
 cell's pose backend) beside the node, so the node shares the host with the pipeline it serves;
 a point counts when it was valid (an invalid one has no PointStamped).
 
-Then, with the node stopped (with `--pipeline`, the pipeline still running), the same hop through a relay that only puts the bytes back from its
-Zenoh callback (`lab/bench/zenoh_floor.py`'s pong), numbered payloads of a PointedPoint's size at
-the same rate: the floor any relay process pays on this machine, so the node's own share is the
-difference.
+With `--via node`, then, with the node stopped (with `--pipeline`, the pipeline still running),
+the same hop through a relay that only puts the bytes back from its Zenoh callback
+(`lab/bench/zenoh_floor.py`'s pong), numbered payloads of a PointedPoint's size at the same rate:
+the floor any relay process pays on this machine, so the node's own share is the difference.
 """
 
 from __future__ import annotations
@@ -38,11 +42,12 @@ from schemas.codec import decode, encode
 from schemas.pointer import PointedPoint
 from schemas.status import ServiceStatus
 from services.launch import LocalCell
+from services.pointer.ros_points import RosPoints
+from services.rmw.names import resolve, topic_key
 from services.ros2 import types as t
 from services.ros2.convert import seconds
-from services.ros2.names import resolve, topic_key
 from services.runtime.session import open_session
-from settings import Settings
+from settings import Settings, load_settings
 
 RATE_HZ = 30.0
 START_TIMEOUT_S = 30.0
@@ -102,6 +107,16 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
         session.declare_subscriber(keys.status_all(s.cell), on_status),
     ]
     pub = pub_session.declare_publisher(deixis_key)
+    #: The pointer's own ROS 2 publication, on the stand-in's session, when it is the pointer's.
+    ros_points = RosPoints(pub_session, s) if s.pointer_publishes_ros2 else None
+
+    def put_point(seq: int) -> None:
+        pp = _point(s.camera.id, time.time(), seq)
+        payload, encoding = encode(pp)
+        pub.put(payload, encoding=zenoh.Encoding(encoding))
+        if ros_points is not None:
+            ros_points.publish(pp)
+
     payload, _ = encode(_point(s.camera.id, time.time(), 0))
     await cell.start(PIPELINE if args.pipeline else ["ros2"])
     try:
@@ -109,8 +124,7 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
         seq = 0
         while not got_ros and time.monotonic() < deadline:  # the node is up once it answers
             if not args.pipeline:
-                payload, encoding = encode(_point(s.camera.id, time.time(), seq))
-                pub.put(payload, encoding=zenoh.Encoding(encoding))
+                put_point(seq)
                 seq += 1
             await asyncio.sleep(1.0 / RATE_HZ)
         await asyncio.sleep(WARMUP_S)
@@ -120,8 +134,7 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
         sent = 0
         while time.monotonic() < end:
             if not args.pipeline:
-                payload, encoding = encode(_point(s.camera.id, time.time(), seq))
-                pub.put(payload, encoding=zenoh.Encoding(encoding))
+                put_point(seq)
                 seq += 1
                 sent += 1
             await asyncio.sleep(1.0 / RATE_HZ)
@@ -131,10 +144,16 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
             sent = len(window_deixis)
         else:
             await cell.stop()
-        floor = await _relay_floor(s, args, session, pub_session, len(payload))
+        floor = (
+            None
+            if ros_points is not None  # no relay: nothing a relay's floor would compare with
+            else await _relay_floor(s, args, session, pub_session, len(payload))
+        )
     finally:
         for sub in subs:
             sub.undeclare()  # type: ignore[no-untyped-call]
+        if ros_points is not None:
+            ros_points.close()
         pub.undeclare()  # type: ignore[no-untyped-call]
         await cell.stop()
         session.close()  # type: ignore[no-untyped-call]
@@ -143,10 +162,11 @@ async def _measure(settings: Settings, args: argparse.Namespace) -> dict[str, An
     added = [(window_ros[k] - window_deixis[k]) * 1000.0 for k in window_ros if k in window_deixis]
     ros2 = status.get("ros2")
     return {
+        "via": s.ros2.points_from,
         "sent": sent,
         "received_ros": len(window_ros),
         "added_ms": stats(added),
-        "relay_floor_ms": stats(floor),
+        "relay_floor_ms": None if floor is None else stats(floor),
         "exit_codes": {n: c.exit_code for n, c in cell.children.items()},
         "ros2_rejected": dict(ros2.rejected_reasons) if ros2 else None,
     }
@@ -217,6 +237,15 @@ def _stamp_of(sample: zenoh.Sample) -> float:
 
 
 def run_bench_ros2(settings: Settings, args: argparse.Namespace) -> int:
+    # The cell runs ros2 (so the pointer puts the points itself with --via pointer), for this
+    # process and its children alike.
+    services = [*dict.fromkeys([*settings.services, *PIPELINE])]
+    args.overrides = [
+        *args.overrides,
+        f"services={json.dumps(services)}",
+        f"ros2.points_from={args.via}",
+    ]
+    settings = load_settings(args.cell, args.overrides)
     report = asyncio.run(_measure(settings, args))
     if any(code != 0 for code in report["exit_codes"].values()):
         print(f"deixis bench ros2: the service failed: {report['exit_codes']}", file=sys.stderr)
@@ -226,9 +255,13 @@ def run_bench_ros2(settings: Settings, args: argparse.Namespace) -> int:
         print(json.dumps(report))
     else:
         print(
-            f"PointedPoint -> PointStamped, added: median {a['median']} ms, p99 {a['p99']} ms "
-            f"over {a['n']} points ({report['received_ros']} of {report['sent']} arrived)\n"
-            f"the same hop through a relay that only puts the bytes back (the floor): median "
-            f"{f['median']} ms, p99 {f['p99']} ms over {f['n']}"
+            f"PointedPoint -> PointStamped via the {report['via']}, added: median "
+            f"{a['median']} ms, p99 {a['p99']} ms over {a['n']} points "
+            f"({report['received_ros']} of {report['sent']} arrived)"
         )
+        if f is not None:
+            print(
+                f"the same hop through a relay that only puts the bytes back (the floor): "
+                f"median {f['median']} ms, p99 {f['p99']} ms over {f['n']}"
+            )
     return 0

@@ -6,6 +6,7 @@ import asyncio
 import logging
 import time
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +38,9 @@ from services.workspace.robot_live import LiveRobotFrame
 from services.workspace.startup import initial_workspace
 from settings import Settings, SettingsError
 from settings.pointer import PointerSettings
+
+if TYPE_CHECKING:  # imported when used: it needs the ros2 extra's xxhash
+    from services.pointer.ros_points import RosPoints
 
 log = logging.getLogger(__name__)
 
@@ -395,6 +399,7 @@ async def main(node: Node) -> None:
         for h in s.pointer.hands
     }
     projection_pub = node.publisher(keys.pointer_projection(s.cell, cam))
+    ros = _ros_points(node)
     # Inputs first: waiting for a workspace is waiting for input, as waiting for frames is, so
     # the service is up (and counts bad input) while it waits; the status says which it has.
     collector = asyncio.create_task(_collect_frames(node, frame_key, cam, frames))
@@ -442,6 +447,8 @@ async def main(node: Node) -> None:
                 mode_pubs[(msg.mode, msg.hand)].put(msg)
                 if msg.mode == pointer.primary:
                     hand_pubs[msg.hand].put(msg)
+                    if ros is not None:
+                        _publish_ros(node, ros, msg)
             work_ms.add((time.perf_counter() - t0) * 1000.0)
             rate.tick()
             node.metrics.update(
@@ -458,6 +465,33 @@ async def main(node: Node) -> None:
         for task in (workspace_task, robot_task, confirm_task):
             if task is not None:
                 task.cancel()
+        if ros is not None:
+            ros.close()
+
+
+def _ros_points(node: Node) -> RosPoints | None:
+    """The pointer as a ROS 2 node when the cell runs ros2 (and leaves the points to it)."""
+    if not node.settings.pointer_publishes_ros2:
+        return None
+    try:
+        from services.pointer.ros_points import RosPoints
+    except ImportError as exc:
+        raise SystemExit(
+            f"pointer: the cell runs ros2 with ros2.points_from = 'pointer', which needs the "
+            f"ros2 extra ({exc.name}): pip install 'deixis[ros2]', or set "
+            "ros2.points_from = 'node'"
+        ) from exc
+    ros = RosPoints(node.session, node.settings)
+    log.info("pointed points also on ROS 2 as node %s", ros.graph.name.name)
+    return ros
+
+
+def _publish_ros(node: Node, ros: RosPoints, msg: PointedPoint) -> None:
+    try:
+        for key in ros.publish(msg):
+            node.count_published(key)
+    except ValueError as exc:  # a stamp ROS time cannot hold: this point only, not the service
+        node.reject_kind(keys.pointer_hand(node.cell, msg.camera_id, msg.hand), "not_ros", str(exc))
 
 
 def _publish_projection(

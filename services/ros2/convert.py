@@ -15,35 +15,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from schemas.base import WORKPLANE_FRAME, Point3, camera_frame
+from schemas.base import Point3
 from schemas.interaction import RobotCommand, TaskName, Transcript
 from schemas.pointer import PointedPoint
 from services.geometry import matrix_to_quat, quat_to_matrix
+from services.rmw import pointed as rmw_pointed
+from services.rmw.point_cdr import stamp_parts
+from services.rmw.pointed import Frames
 from services.ros2 import types as t
-from services.ros2.point_cdr import point_stamped_cdr, stamp_parts
 from services.workspace.model import WorkspaceModel
 from services.workspace.robot_frame import RobotFrameModel
 
 FloatArray = NDArray[np.float64]
 TASKS: tuple[TaskName, ...] = ("pick", "place", "give")
-
-
-@dataclass(frozen=True)
-class Frames:
-    """The TF frame id of each deixis frame, for one camera."""
-
-    camera_id: str
-    camera: str
-    workplane: str
-    robot: str
-
-    def ros(self, frame: str) -> str:
-        """The TF frame of a deixis frame name; ValueError for one this node does not publish."""
-        if frame == WORKPLANE_FRAME:
-            return self.workplane
-        if frame == camera_frame(self.camera_id):
-            return self.camera
-        raise ValueError(f"frame {frame!r} is not camera:{self.camera_id} or {WORKPLANE_FRAME}")
 
 
 @dataclass(frozen=True)
@@ -110,26 +94,17 @@ def pointed(pp: PointedPoint, frames: Frames, robot: RobotFrame | None) -> dict[
 
 
 def pointed_cdr(pp: PointedPoint, frames: Frames, robot: RobotFrame | None) -> dict[str, bytes]:
-    """`pointed` as CDR bytes, straight (services/ros2/point_cdr.py), by frame."""
+    """`pointed` as CDR bytes, straight (services/rmw/point_cdr.py), by frame."""
     return dict(pointed_cdr_frames(pp, frames, robot))
 
 
 def pointed_cdr_frames(
     pp: PointedPoint, frames: Frames, robot: RobotFrame | None
 ) -> Iterator[tuple[str, bytes]]:
-    """The node's hot path: each frame's CDR made only once the one before has gone out, the
-    camera frame first. A stamp CDR cannot carry raises ValueError on the first."""
-    if not pp.valid or pp.point is None:
-        return
-    at = pp.frame_stamp
-    p = pp.point
-    yield "camera", point_stamped_cdr(at, frames.ros(p.frame), p.x, p.y, p.z)
-    if pp.point_workplane is not None:
-        wp = pp.point_workplane
-        yield "workplane", point_stamped_cdr(at, frames.ros(wp.frame), wp.x, wp.y, wp.z)
-        if robot is not None:
-            r = robot.apply(wp, "robot")
-            yield "robot", point_stamped_cdr(at, frames.robot, r.x, r.y, r.z)
+    """The node's hot path (`services/rmw/pointed.py`), the robot frame from its transform."""
+    return rmw_pointed.pointed_cdr_frames(
+        pp, frames, None if robot is None else lambda wp: robot.apply(wp, "robot")
+    )
 
 
 def _quaternion(rotation: FloatArray) -> Any:

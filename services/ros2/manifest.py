@@ -1,7 +1,7 @@
 """The ros2 service's deixis keys (checked by its node; rendered into README.md).
 
 Its ROS 2 keys (`<domain>/<topic>/<type>/<hash>` and `@ros2_lv/<domain>/...` tokens) are not
-deixis keys: `services/ros2/names.py` builds them and the README lists them.
+deixis keys: `services/rmw/names.py` builds them and the README lists them.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ MANIFEST = Manifest(
             "subscribe",
             "deixis/{cell}/pointer/{cam}/{hand}",
             PointedPoint,
-            note="on Zenoh's thread, no queue: as PointStamped per frame, and markers",
+            note="on Zenoh's thread, no queue: markers, and PointStamped per frame unless the "
+            "pointer puts them (ros2.points_from)",
         ),
         KeyUse(
             "subscribe",

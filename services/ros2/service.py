@@ -22,11 +22,13 @@ from schemas.action import TaskFeedback, TaskGoal, TaskResult
 from schemas.base import BOTH_HANDS, Hand
 from schemas.interaction import RobotCommand
 from schemas.pointer import PointedPoint
+from services.rmw.graph import RosPublisher
+from services.rmw.names import DEFAULT_QOS, TF_STATIC_QOS, NodeName, resolve
+from services.rmw.pointed import Frames
 from services.ros2 import convert
 from services.ros2 import types as t
-from services.ros2.convert import Frames, RobotFrame
-from services.ros2.graph import Received, RosGraph, RosPublisher
-from services.ros2.names import DEFAULT_QOS, TF_STATIC_QOS, NodeName, resolve
+from services.ros2.convert import RobotFrame
+from services.ros2.graph import Received, RosGraph, publish
 from services.runtime.actions import ActionClient
 from services.runtime.bridge import Policy, call_soon
 from services.runtime.bridge import Received as Sampled
@@ -68,14 +70,16 @@ class Ros2Node:
         self._hands: dict[Hand, PointedPoint] = {}
         self._tasks: set[asyncio.Task[None]] = set()
         topics = self.r.topics
+        #: Whether this node puts the pointed points on ROS 2; else the pointer does, itself.
+        self.relays_points = not s.pointer_publishes_ros2
         self.pointed: dict[tuple[Hand, str], RosPublisher] = {}
-        for hand in BOTH_HANDS:
+        for hand in BOTH_HANDS if self.relays_points else ():
             for frame in ("camera", "workplane"):
                 self.pointed[(hand, frame)] = self._publisher(
                     f"{topics.pointed}/{hand}/{frame}", t.POINT_STAMPED
                 )
         self.markers = self._publisher(topics.markers, t.MARKER_ARRAY)
-        self.tf_static = self.graph.publisher(
+        self.tf_static = self.graph.typed_publisher(
             self.fq(topics.tf_static), t.TF_MESSAGE, TF_STATIC_QOS
         )
         self.command = self._publisher(topics.robot_command, t.ROBOT_COMMAND)
@@ -101,11 +105,11 @@ class Ros2Node:
         return resolve(topic, self.r.namespace)
 
     def _publisher(self, topic: str, type_name: str) -> RosPublisher:
-        return self.graph.publisher(self.fq(topic), type_name, DEFAULT_QOS)
+        return self.graph.typed_publisher(self.fq(topic), type_name, DEFAULT_QOS)
 
     def _published(self, pub: RosPublisher, message: Any, at: float | None = None) -> None:
         """Publish and count; safe on Zenoh's threads too (the count goes to the loop)."""
-        pub.publish(message, None if at is None else int(at * 1e9))
+        publish(pub, message, None if at is None else int(at * 1e9))
         self.node.count_published(pub.key)
 
     def _refuse_off_loop(self, key: str, kind: str, detail: str) -> None:
@@ -124,7 +128,7 @@ class Ros2Node:
         robot base on /tf_static. The robot-frame publishers are declared the first time."""
         first = self.robot is None
         self.robot = robot
-        if first:
+        if first and self.relays_points:
             for hand in BOTH_HANDS:
                 self.pointed[(hand, "robot")] = self._publisher(
                     f"{self.r.topics.pointed}/{hand}/robot", t.POINT_STAMPED
@@ -150,11 +154,14 @@ class Ros2Node:
         robot frame are read as the loop last set them, whole objects swapped atomically."""
         pp = rx.msg
         workspace, robot = self.workspace, self.robot
-        stamp_ns = int(pp.frame_stamp * 1e9)
         try:
-            for frame, payload in convert.pointed_cdr_frames(pp, self.frames, robot):
+            for frame, payload in convert.pointed_cdr_frames(
+                pp, self.frames, robot if self.relays_points else None
+            ):
+                if not self.relays_points:  # the pointer put it already: the stamp's check only
+                    break
                 pub = self.pointed[(pp.hand, frame)]
-                pub.publish_raw(payload, stamp_ns)
+                pub.publish_raw(payload, int(pp.frame_stamp * 1e9))
                 self.node.count_published(pub.key)
         except ValueError as exc:  # the stamp: raised before the first frame goes out
             self._refuse_off_loop(rx.key, "not_ros", str(exc))

@@ -7,7 +7,6 @@ The hashes are REP-2016's, computed by rosbags from the type definitions: the sa
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,8 @@ from typing import Any
 from rosbags.serde import SerdeError
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
+
+from services.rmw.rostype import RosType, dds_name
 
 MSG_DIR = Path(__file__).with_name("msg")
 PACKAGE = "deixis_msgs"
@@ -32,24 +33,6 @@ USED = (STRING, POINT_STAMPED, MARKER_ARRAY, TF_MESSAGE, ROBOT_COMMAND, TASK_STA
 
 class CdrError(ValueError):
     """A payload that is not a CDR message of the expected type."""
-
-
-@dataclass(frozen=True)
-class RosType:
-    """One message type: its ROS name, its DDS name (the key chunk) and its RIHS01 hash."""
-
-    name: str
-    dds_name: str
-    hash: str
-
-
-def dds_name(ros_name: str) -> str:
-    """`std_msgs/msg/String` -> `std_msgs::msg::dds_::String_`, as rmw_zenoh's key chunk."""
-    parts = ros_name.split("/")
-    if len(parts) != 3 or not all(parts):
-        raise ValueError(f"{ros_name!r} is not a ROS 2 type name (package/msg/Name)")
-    package, kind, name = parts
-    return f"{package}::{kind}::dds_::{name}_"
 
 
 def deixis_definitions() -> dict[str, str]:

@@ -82,11 +82,18 @@ def test_bench_bad_options_exit_2(net: Net) -> None:
     assert "pose.backend" in result.stderr
 
 
-def test_bench_ros2_reports_the_node_and_the_relay_floor(net: Net) -> None:
-    result = run_deixis("bench", "ros2", "--seconds", "2", "--json", env=net.env, timeout=120)
+@pytest.mark.parametrize("via", ["pointer", "node"])
+def test_bench_ros2_reports_what_ros_adds_and_the_node_its_relay_floor(net: Net, via: str) -> None:
+    result = run_deixis(
+        "bench", "ros2", "--seconds", "2", "--via", via, "--json", env=net.env, timeout=120
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     report = last_json_line(result.stdout)
+    assert report["via"] == via
     assert _is_stats(report["added_ms"]) and report["added_ms"]["n"] > 20, report
-    assert _is_stats(report["relay_floor_ms"]) and report["relay_floor_ms"]["n"] > 20, report
+    if via == "node":
+        assert _is_stats(report["relay_floor_ms"]) and report["relay_floor_ms"]["n"] > 20, report
+    else:  # no relay in the way: no floor to compare with
+        assert report["relay_floor_ms"] is None
     assert report["received_ros"] == report["sent"] or report["received_ros"] > 0.9 * report["sent"]
     assert report["exit_codes"] == {"ros2": 0} and not report["ros2_rejected"]

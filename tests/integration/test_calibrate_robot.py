@@ -18,8 +18,8 @@ from schemas.codec import decode
 from schemas.interaction import RobotCommand
 from schemas.pointer import PointedPoint
 from services.geometry import RigidTransform
+from services.rmw.names import topic_key
 from services.ros2.convert import seconds
-from services.ros2.names import topic_key
 from services.ros2.types import POINT_STAMPED, deserialize, ros_type
 from services.sim.robot import base_pose as base_matrix
 from settings.sim import SimConfig

@@ -19,10 +19,10 @@ from schemas.codec import decode
 from schemas.interaction import Transcript
 from schemas.pointer import PointedPoint
 from schemas.status import ServiceStatus
+from services.rmw.attachment import SIZE, Attachment
+from services.rmw.names import DEFAULT_QOS, TF_STATIC_QOS, topic_key
 from services.ros2 import types as t
-from services.ros2.attachment import SIZE, Attachment
 from services.ros2.convert import seconds
-from services.ros2.names import DEFAULT_QOS, TF_STATIC_QOS, topic_key
 from tests.helpers.net import Net
 from tests.helpers.processes import start_deixis, stop_deixis, wait_until
 
@@ -50,7 +50,11 @@ def _ros_put(session: zenoh.Session, key: str, payload: bytes, seq: int) -> None
     session.put(key, payload, attachment=att)
 
 
-def test_a_ros2_graph_sees_the_node_and_drives_deixis(net: Net) -> None:
+@pytest.mark.parametrize("points_from", ["pointer", "node"])
+def test_a_ros2_graph_sees_the_node_and_drives_deixis(net: Net, points_from: str) -> None:
+    """`points_from`: the pointer puts the pointed points as its own ROS 2 node (the default), or
+    the ros2 node relays them; either way a ROS graph sees the same topics and values."""
+    pointed_node = "deixis_pointer" if points_from == "pointer" else "deixis"
     proc = start_deixis(
         "up",
         "--seconds",
@@ -61,6 +65,8 @@ def test_a_ros2_graph_sees_the_node_and_drives_deixis(net: Net) -> None:
         f"services={SERVICES}",
         "--set",
         f"ros2.domain_id={DOMAIN}",
+        "--set",
+        f"ros2.points_from={points_from}",
         env=net.env,
     )
     closers: list[Callable[[], None]] = []
@@ -108,27 +114,35 @@ def test_a_ros2_graph_sees_the_node_and_drives_deixis(net: Net) -> None:
         ]
         closers[:0] = [sub.undeclare for sub in subs]
 
-        # The graph: one node token and an MP / MS token per topic, as rmw_zenoh spells them.
-        # 1 node, 9 publishers (4 pointed, markers, tf, command, selection, task status), 2 subs.
-        assert wait_until(lambda: len(tokens) >= 12, timeout=40), "\n".join(sorted(tokens))
-        node = next(k for k in tokens if "/NN/" in k)
-        parts = node.split("/")
-        assert parts[:2] == ["@ros2_lv", str(DOMAIN)]
-        assert re.fullmatch(r"[0-9a-f]{1,32}", parts[2]), "the session id as Zenoh prints it"
-        assert parts[3:] == ["0", "0", "NN", "%", "%deixis", "deixis"], node
-        zid = parts[2]
+        # The graph: a node token and an MP / MS token per topic, as rmw_zenoh spells them.
+        # The node: 1 node, 5 publishers (markers, tf, command, selection, task status), 2 subs;
+        # and 4 pointed publishers (2 hands, 2 frames) in `pointed_node`: a node of its own
+        # (1 token more) when the pointer puts them.
+        count = 12 if points_from == "node" else 13
+        assert wait_until(lambda: len(tokens) >= count, timeout=40), "\n".join(sorted(tokens))
+        assert len(tokens) == count, "\n".join(sorted(tokens))
+        names = {k.rsplit("/", 1)[-1]: k.split("/") for k in tokens if "/NN/" in k}
+        assert set(names) == {"deixis", pointed_node}, sorted(tokens)
+        zids = {}
+        for name, parts in names.items():
+            assert parts[:2] == ["@ros2_lv", str(DOMAIN)]
+            assert re.fullmatch(r"[0-9a-f]{1,32}", parts[2]), "the session id as Zenoh prints it"
+            assert parts[3:] == ["0", "0", "NN", "%", "%deixis", name], parts
+            zids[name] = parts[2]
+        assert len(set(zids.values())) == len(zids), "one node per process, each its session"
         ps = t.ros_type(t.POINT_STAMPED)
         mp = re.compile(
-            re.escape(f"@ros2_lv/{DOMAIN}/{zid}/0/")
+            re.escape(f"@ros2_lv/{DOMAIN}/{zids[pointed_node]}/0/")
             + r"\d+"
             + re.escape(
-                f"/MP/%/%deixis/deixis/%deixis%pointed%right%camera/"
+                f"/MP/%/%deixis/{pointed_node}/%deixis%pointed%right%camera/"
                 f"{ps.dds_name}/{ps.hash}/{DEFAULT_QOS.to_keyexpr()}"
             )
         )
         assert any(mp.fullmatch(k) for k in tokens), sorted(tokens)
-        ids = [int(k.split("/")[4]) for k in tokens]
-        assert sorted(ids) == list(range(len(ids))), "entity ids are unique, from the node's 0"
+        for node_zid in zids.values():
+            ids = [int(k.split("/")[4]) for k in tokens if k.split("/")[2] == node_zid]
+            assert sorted(ids) == list(range(len(ids))), "entity ids unique, from the node's 0"
         tf = t.ros_type(t.TF_MESSAGE)
         assert any(
             k.endswith(f"/MP/%/%deixis/deixis/%tf_static/{tf.dds_name}/{tf.hash}/:1:,1:,:,:,,")

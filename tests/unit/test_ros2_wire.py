@@ -12,10 +12,9 @@ from schemas.base import Point3
 from schemas.interaction import RobotCommand
 from schemas.pointer import PointedPoint
 from services.geometry import RigidTransform, quat_from_axis_angle
-from services.ros2 import convert
-from services.ros2 import types as t
-from services.ros2.attachment import Attachment, AttachmentError, gid_of
-from services.ros2.names import (
+from services.rmw import rostype
+from services.rmw.attachment import Attachment, AttachmentError, gid_of
+from services.rmw.names import (
     DEFAULT_QOS,
     TF_STATIC_QOS,
     Durability,
@@ -26,9 +25,13 @@ from services.ros2.names import (
     resolve,
     topic_key,
 )
-from services.ros2.point_cdr import point_stamped_cdr
+from services.rmw.point_cdr import point_stamped_cdr
+from services.rmw.pointed import Frames, pointed_cdr_frames
+from services.ros2 import convert
+from services.ros2 import types as t
 from services.workspace.model import WorkspaceModel
 from services.workspace.robot_frame import RobotFrameModel
+from settings import Settings
 
 # From rmw_zenoh docs/design.md.
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
@@ -52,6 +55,11 @@ def test_the_string_hash_is_the_design_docs() -> None:
 
 def test_point_stamped_hashes_as_the_issue_checked() -> None:
     assert t.ros_type(t.POINT_STAMPED).hash.startswith("RIHS01_4c0296af")
+
+
+def test_the_pointers_point_stamped_type_without_rosbags_is_rosbags_own() -> None:
+    """The pointer keys its ROS 2 points with a constant (it has no rosbags): the same type."""
+    assert rostype.POINT_STAMPED == t.ros_type(t.POINT_STAMPED)
 
 
 def test_deixis_msgs_hashes_come_from_the_shipped_definitions() -> None:
@@ -143,7 +151,7 @@ def test_malformed_cdr_is_a_cdr_error(payload: bytes) -> None:
         t.deserialize(payload, t.STRING)
 
 
-FRAMES = convert.Frames("cam0", "deixis_camera", "deixis_workplane", "base_link")
+FRAMES = Frames("cam0", "deixis_camera", "deixis_workplane", "base_link")
 WORKSPACE = WorkspaceModel.from_corners(
     "cam0", [[-0.4, 0.3, 1.2], [-0.4, -0.3, 1.0], [0.4, -0.3, 1.0], [0.4, 0.3, 1.2]]
 )
@@ -185,6 +193,38 @@ def test_pointed_cdr_is_pointed_serialized_in_every_frame() -> None:
             assert set(direct) == set(messages)
             for frame, msg in messages.items():
                 assert direct[frame] == t.serialize(msg, t.POINT_STAMPED), frame
+
+
+def test_the_pointers_frames_take_its_own_robot_point() -> None:
+    """The pointer publishes `point_robot` as it is (no transform of its own): the robot frame
+    exactly when the point has one, after the camera and workplane frames; none when invalid."""
+    pp = _point()
+    assert [f for f, _ in pointed_cdr_frames(pp, FRAMES, lambda wp: None)] == [
+        "camera",
+        "workplane",
+    ]
+    robot = Point3(frame="robot_base", x=0.85, y=0.2, z=0.0)
+    frames = dict(pointed_cdr_frames(pp, FRAMES, lambda wp: robot))
+    assert list(frames) == ["camera", "workplane", "robot"]
+    msg = t.deserialize(frames["robot"], t.POINT_STAMPED)
+    assert msg.header.frame_id == "base_link" and (msg.point.x, msg.point.y) == (0.85, 0.2)
+    assert convert.seconds(msg.header.stamp) == pytest.approx(pp.frame_stamp)
+    assert list(pointed_cdr_frames(_point(valid=False), FRAMES, lambda wp: robot)) == []
+
+
+@pytest.mark.parametrize(
+    ("services", "points_from", "pointer_publishes"),
+    [
+        (["camera", "pose", "pointer", "ros2"], "pointer", True),
+        (["camera", "pose", "pointer", "ros2"], "node", False),
+        (["camera", "pose", "pointer"], "pointer", False),  # ros2 outside the cell: it relays
+    ],
+)
+def test_who_puts_the_pointed_points_on_ros(
+    services: list[str], points_from: str, pointer_publishes: bool
+) -> None:
+    s = Settings.model_validate({"services": services, "ros2": {"points_from": points_from}})
+    assert s.pointer_publishes_ros2 is pointer_publishes
 
 
 def test_a_constructed_robot_frame_moves_the_workplane_point_and_joins_the_tree() -> None:

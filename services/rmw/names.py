@@ -11,10 +11,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
-if TYPE_CHECKING:  # names alone need no rosbags: the router config is generated without the extra
-    from services.ros2.types import RosType
+from services.rmw.rostype import RosType
 
 ADMIN_SPACE = "@ros2_lv"
 EntityKind = Literal["MP", "MS"]
