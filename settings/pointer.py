@@ -96,6 +96,19 @@ class OnlineCorrectionSettings(Section):
     max_rotation_deg: float = Field(
         default=10.0, ge=0.0, le=45.0, description="the linear part's turn, at most"
     )
+    local_bandwidth_m: float = Field(
+        default=0.0,
+        ge=0.0,
+        description="the local term's Gaussian bandwidth over the table (0: the affine map only)",
+    )
+    local_prior: float = Field(
+        default=1.0,
+        gt=0.0,
+        description="pseudo-pairs of no residual the local term is shrunk by",
+    )
+    max_local_m: float = Field(
+        default=0.10, gt=0.0, description="largest shift the local term may add"
+    )
     reset_on_new_operator: bool = Field(
         default=True, description="forget when the chosen operator's track id changes"
     )

@@ -445,7 +445,7 @@ def write_samples_csv(path: Path, outcome: Outcome) -> Path:
     with path.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(
-            ["mode", "role", "hand", "target", "frame_seq"]
+            ["mode", "gesture", "role", "hand", "target", "frame_seq"]
             + [
                 f"{what}_{frame}_{a}"
                 for what in ("point", "truth")
@@ -459,7 +459,7 @@ def write_samples_csv(path: Path, outcome: Outcome) -> Path:
         ):
             g = by_index[index]
             for smp in got:
-                cells: list[object] = [mode, g.role, g.side, g.target, smp.frame_seq]
+                cells: list[object] = [mode, index, g.role, g.side, g.target, smp.frame_seq]
                 for vec in (
                     smp.point_camera,
                     smp.point_workplane,

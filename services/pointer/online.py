@@ -8,6 +8,15 @@ the older ones' weight by the forgetting factor, so a drifting operator (tiring,
 stance) is followed. Until `min_affine_pairs` pairs since the last reset the map is a shift
 only; after, the linear part is ridged toward the identity as in `fit_hand`.
 
+A map of the whole table cannot follow a miss that changes from place to place (a pose model
+that places the wrist worse when the arm crosses the body, say), and a few such places pull the
+affine fit off everywhere else. With `local_bandwidth_m` > 0 a local term adds, at each point,
+the kernel-weighted mean of the confirmed pairs' residuals after the affine map (Gaussian in
+the measured point, bandwidth h), shrunk toward zero by `local_prior` pseudo-pairs of no
+residual and capped at `max_local_m`: a place confirmed often is corrected by its own misses, a
+place never confirmed by the affine map alone. The recent pairs are kept for it (their weight
+forgets as the sums' does; a pair whose weight falls below `MIN_PAIR_WEIGHT` is dropped).
+
 Bounds keep one wrong confirmation (a grasp of the wrong bolt) from wrecking the pointer: the
 linear part's stretch and turn are clipped (polar decomposition: a rotation times a symmetric
 stretch whose eigenvalues are clipped to 1 +- max_scale), and the shift at the centre of the
@@ -16,9 +25,11 @@ confirmed points is capped at max_offset_m.
 Frames: the pointer applies the file map first and this map after it, so pairs are kept in
 this map's input coordinates (the file-corrected point, or the measured one without a file).
 A confirmation's gesture point is what the pointer published, this map already applied: the
-map in force is inverted to get the input back. That is exact when one map was in force over
-the whole window (an affine map commutes with the window's mean), which holds unless another
-confirmation arrived while the window was being pointed; then it is approximate.
+map in force is inverted to get the input back. For the affine map alone that is exact when one
+map was in force over the whole window (an affine map commutes with the window's mean), which
+holds unless another confirmation arrived while the window was being pointed; the local term
+varies little over a window's spread, so with it the inverse (by fixed-point iteration) is
+close.
 
 Pure: numpy in, numpy out.
 """
@@ -38,6 +49,13 @@ FloatArray = NDArray[np.float64]
 #: A pair farther than this from the workplane origin is on no table (workplane metres); the
 #: bound also keeps the weighted sums of squares finite (1e300 m squared is infinite).
 MAX_COORD_M = 10.0
+#: A kept pair whose forgetting weight falls below this no longer counts for the local term.
+MIN_PAIR_WEIGHT = 1e-3
+#: At most this many recent pairs per hand (with forgetting 1 none would ever fall away).
+MAX_PAIRS = 256
+#: The inverse of a map with a local term: fixed-point iterations, and when it has converged.
+INVERT_ITERATIONS = 50
+INVERT_TOLERANCE_M = 1e-6
 
 
 @dataclass(frozen=True)
@@ -50,6 +68,9 @@ class OnlineParams:
     max_offset_m: float = 0.10
     max_scale: float = 0.15
     max_rotation_deg: float = 10.0
+    local_bandwidth_m: float = 0.0
+    local_prior: float = 1.0
+    max_local_m: float = 0.10
 
     def __post_init__(self) -> None:
         if not 0.0 < self.forgetting <= 1.0:
@@ -60,6 +81,10 @@ class OnlineParams:
             raise ValueError("ridge_m2 must be >= 0 and max_offset_m > 0")
         if not 0.0 <= self.max_scale < 1.0 or not 0.0 <= self.max_rotation_deg <= 45.0:
             raise ValueError("max_scale must be in [0, 1) and max_rotation_deg in [0, 45]")
+        if self.local_bandwidth_m < 0 or self.local_prior <= 0 or self.max_local_m <= 0:
+            raise ValueError(
+                "local_bandwidth_m must be >= 0 (0: no local term), local_prior and max_local_m > 0"
+            )
 
 
 def bound_linear(linear: ArrayLike, max_scale: float, max_rotation_deg: float) -> FloatArray:
@@ -92,10 +117,53 @@ class HandOnline:
     _sgg: FloatArray = field(default_factory=lambda: np.zeros((2, 2)))
     _sgt: FloatArray = field(default_factory=lambda: np.zeros((2, 2)))
     _map: HandCorrection = field(default_factory=HandCorrection.identity)
+    #: The kept pairs (measured, true, weight) and, for the local term, their residuals after
+    #: the map in force.
+    _kept: list[tuple[FloatArray, FloatArray, float]] = field(default_factory=list)
+    _at: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    _residual: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    _weight: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def map(self) -> HandCorrection:
+        """The affine part (the whole map without a local term)."""
         return self._map
+
+    def local(self, xy: ArrayLike) -> FloatArray:
+        """The local term at each input point (n x 2, metres); zeros without one."""
+        p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        h = self.params.local_bandwidth_m
+        if h <= 0 or len(self._weight) == 0:
+            return np.zeros_like(p)
+        d2 = ((p[:, None, :] - self._at[None, :, :]) ** 2).sum(axis=2)
+        k = self._weight[None, :] * np.exp(-d2 / (2.0 * h * h))
+        out: FloatArray = (k @ self._residual) / (self.params.local_prior + k.sum(axis=1))[:, None]
+        norm = np.linalg.norm(out, axis=1)
+        cap = self.params.max_local_m
+        over = norm > cap
+        out[over] *= (cap / norm[over])[:, None]
+        return out
+
+    def apply(self, xy: ArrayLike) -> FloatArray:
+        """The whole map: affine, then the local term (at the input point)."""
+        p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        out: FloatArray = self._map.apply(p) + self.local(p)
+        return out
+
+    def invert(self, xy: ArrayLike) -> FloatArray:
+        """The input points the whole map sends to `xy`: the affine inverse, then fixed-point
+        iteration on the local term (it changes little over a bandwidth)."""
+        y = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        x = invert(self._map, y)
+        if self.params.local_bandwidth_m <= 0 or len(self._weight) == 0:
+            return x
+        for _ in range(INVERT_ITERATIONS):
+            nxt = invert(self._map, y - self.local(x))
+            moved = float(np.abs(nxt - x).max())
+            x = nxt
+            if moved < INVERT_TOLERANCE_M:
+                break
+        return x
 
     def reset(self) -> None:
         self.pairs = 0
@@ -105,6 +173,8 @@ class HandOnline:
         self._sgg = np.zeros((2, 2))
         self._sgt = np.zeros((2, 2))
         self._map = HandCorrection.identity()
+        self._kept = []
+        self._refresh_local()
 
     def add(self, measured_xy: ArrayLike, true_xy: ArrayLike) -> HandCorrection:
         """One pair in this map's input coordinates; the refitted map. A pair that is not
@@ -131,7 +201,20 @@ class HandOnline:
             self.pairs, self._w, self._sg, self._st, self._sgg, self._sgt = before
             raise ValueError("the pair would make the correction non-finite")
         self._map = fitted
+        kept = [(a, b, w * lam) for a, b, w in self._kept if w * lam >= MIN_PAIR_WEIGHT]
+        self._kept = [*kept, (g, t, 1.0)][-MAX_PAIRS:]
+        self._refresh_local()
         return self._map
+
+    def _refresh_local(self) -> None:
+        """The kept pairs' residuals after the affine map now in force."""
+        if not self._kept:
+            self._at, self._residual, self._weight = np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0)
+            return
+        self._at = np.stack([a for a, _, _ in self._kept])
+        truth = np.stack([b for _, b, _ in self._kept])
+        self._residual = truth - self._map.apply(self._at)
+        self._weight = np.array([w for _, _, w in self._kept])
 
     def _fit(self) -> HandCorrection:
         p = self.params
@@ -182,13 +265,13 @@ class OnlineCorrection:
     def apply(self, hand: str, xy: ArrayLike) -> FloatArray:
         h = self.hands.get(hand)
         p = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        return p if h is None else h.map.apply(p)
+        return p if h is None else h.apply(p)
 
     def confirm(self, hand: str, published_xy: ArrayLike, true_xy: ArrayLike) -> HandCorrection:
         """Learn from a confirmed point as published (this map applied): invert the map in
         force, then add the pair."""
         h = self.hands[hand]
-        measured = invert(h.map, published_xy)[0]
+        measured = h.invert(published_xy)[0]
         return h.add(measured, true_xy)
 
     def reset(self, hand: str | None = None) -> None:

@@ -358,6 +358,9 @@ def _online(p: PointerSettings) -> OnlineCorrection | None:
         oc.max_offset_m,
         oc.max_scale,
         oc.max_rotation_deg,
+        oc.local_bandwidth_m,
+        oc.local_prior,
+        oc.max_local_m,
     )
     log.info("pointer: online correction on (forgetting %g), from %s", oc.forgetting, oc.sources)
     return OnlineCorrection(params, tuple(p.hands))

@@ -112,6 +112,68 @@ def test_bounds_hold_against_an_absurd_pair() -> None:
         h.add([np.nan, 0.0], [0.0, 0.0])
 
 
+def _place_dependent_session(params: OnlineParams, rounds: int) -> tuple[OnlineCorrection, list]:
+    """Ten places pointed at in turn, `rounds` times: each place's miss is its own (a pose
+    model that loses the wrist at one place, not a map of the table), one of them 15 cm."""
+    rng = np.random.default_rng(21)
+    places = _targets(10, seed=17)
+    misses = rng.normal(0.0, 0.02, (10, 2))
+    misses[0] = [0.15, 0.0]
+    online = OnlineCorrection(params)
+    errors = []
+    for _ in range(rounds):
+        for t, miss in zip(places, misses, strict=True):
+            measured = t + miss + rng.normal(0.0, 0.002, 2)
+            published = online.apply("right", measured)[0]
+            errors.append(float(np.linalg.norm(published - t)))
+            online.confirm("right", published, t)
+    return online, errors
+
+
+def test_a_local_term_learns_misses_that_change_from_place_to_place() -> None:
+    """The affine map cannot follow them, and the 15 cm place pulls it off the rest; with the
+    local term each place is corrected by its own confirmations, and a place far from every
+    confirmation gets the affine map alone."""
+    _, affine_errors = _place_dependent_session(OnlineParams(), 3)
+    params = OnlineParams(local_bandwidth_m=0.04, local_prior=0.5)
+    local, local_errors = _place_dependent_session(params, 3)
+    last_round = slice(20, 30)
+    assert np.mean(local_errors[last_round]) < 0.02, local_errors[last_round]
+    assert np.mean(local_errors[last_round]) < 0.5 * np.mean(affine_errors[last_round])
+    h = local.hands["right"]
+    far = np.array([[5.0, 5.0]])  # no confirmation anywhere near
+    assert np.allclose(h.local(far), 0.0, atol=1e-12)
+    assert np.allclose(h.apply(far), h.map.apply(far))
+
+
+def test_the_local_term_is_capped_shrunk_and_inverted() -> None:
+    p = OnlineParams(local_bandwidth_m=0.05, local_prior=1.0, max_local_m=0.01)
+    h = HandOnline(p)
+    h.add([0.4, 0.3], [0.4, 0.3])
+    h.add([0.1, 0.1], [0.1, 0.1])
+    h.add([0.4, 0.3], [0.6, 0.3])  # one 20 cm miss at the same place
+    at = np.array([[0.4, 0.3]])
+    assert np.linalg.norm(h.local(at)) == pytest.approx(0.01)  # capped
+    loose = HandOnline(OnlineParams(local_bandwidth_m=0.05, local_prior=100.0))
+    loose.add([0.4, 0.3], [0.45, 0.3])
+    assert np.linalg.norm(loose.local(at)) < 0.001  # a strong prior: barely moved by one pair
+    for xy in ([0.4, 0.3], [0.43, 0.28], [0.2, 0.15]):
+        y = h.apply(xy)
+        assert np.allclose(h.apply(h.invert(y)), y, atol=1e-6)
+    h.reset()
+    assert np.allclose(h.apply(at), at)
+    with pytest.raises(ValueError, match="local_bandwidth_m"):
+        OnlineParams(local_bandwidth_m=-0.1)
+
+
+def test_kept_pairs_forget_with_the_sums() -> None:
+    h = HandOnline(OnlineParams(forgetting=0.5, local_bandwidth_m=0.05))
+    for _ in range(12):
+        h.add([0.2, 0.2], [0.2, 0.2])
+    assert len(h._weight) == 10  # 0.5 ** 10 < MIN_PAIR_WEIGHT: the oldest fell away
+    assert h._weight.max() == 1.0 and h._weight.min() == pytest.approx(0.5**9)
+
+
 @pytest.mark.parametrize("target", [[1e300, 0.3], [-1e200, 1e200], [0.4, 11.0]])
 def test_a_pair_on_no_table_is_refused_and_what_was_learned_stays(target: list[float]) -> None:
     """Found by the deep fuzz run: a confirmation whose target was 1e300 m away overflowed the
