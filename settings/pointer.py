@@ -97,12 +97,13 @@ class OnlineCorrectionSettings(Section):
         default=10.0, ge=0.0, le=45.0, description="the linear part's turn, at most"
     )
     local_bandwidth_m: float = Field(
-        default=0.0,
+        default=0.03,
         ge=0.0,
-        description="the local term's Gaussian bandwidth over the table (0: the affine map only)",
+        description="the local term's Gaussian bandwidth over the table (0: the affine map "
+        "only); 3 cm, chosen on the tuning sweep (lab/replay_online.py)",
     )
     local_prior: float = Field(
-        default=1.0,
+        default=0.25,
         gt=0.0,
         description="pseudo-pairs of no residual the local term is shrunk by",
     )

@@ -68,8 +68,8 @@ class OnlineParams:
     max_offset_m: float = 0.10
     max_scale: float = 0.15
     max_rotation_deg: float = 10.0
-    local_bandwidth_m: float = 0.0
-    local_prior: float = 1.0
+    local_bandwidth_m: float = 0.03
+    local_prior: float = 0.25
     max_local_m: float = 0.10
 
     def __post_init__(self) -> None:

@@ -134,7 +134,7 @@ def test_a_local_term_learns_misses_that_change_from_place_to_place() -> None:
     """The affine map cannot follow them, and the 15 cm place pulls it off the rest; with the
     local term each place is corrected by its own confirmations, and a place far from every
     confirmation gets the affine map alone."""
-    _, affine_errors = _place_dependent_session(OnlineParams(), 3)
+    _, affine_errors = _place_dependent_session(OnlineParams(local_bandwidth_m=0.0), 3)
     params = OnlineParams(local_bandwidth_m=0.04, local_prior=0.5)
     local, local_errors = _place_dependent_session(params, 3)
     last_round = slice(20, 30)

@@ -73,7 +73,7 @@ def test_the_local_term_helps_where_each_target_has_its_own_miss(
 ) -> None:
     _write_run(tmp_path / "run")
     gestures = read_gestures(tmp_path / "run")
-    affine = replay(gestures, params_of([]))
+    affine = replay(gestures, params_of(["local_bandwidth_m=0"]))
     local = replay(gestures, params_of(["local_bandwidth_m=0.04", "local_prior=0.5"]))
     for role in ("dominant", "non_dominant"):
         assert affine[role]["gestures"] == 30
