@@ -472,19 +472,25 @@ async def main(node: Node) -> None:
             ros.close()
 
 
+def ros_points_class() -> type[RosPoints]:
+    """`RosPoints`, imported when used: it needs the ros2 extra (xxhash). Without it, a
+    SettingsError that says what to install or set (the service then exits 2)."""
+    try:
+        from services.pointer.ros_points import RosPoints
+    except ImportError as exc:
+        raise SettingsError(
+            f"pointer: the cell runs ros2 with ros2.points_from = 'pointer', which needs the "
+            f"ros2 extra ({exc.name} is not installed): pip install 'deixis[ros2]', or set "
+            "ros2.points_from = 'node'"
+        ) from exc
+    return RosPoints
+
+
 def _ros_points(node: Node) -> RosPoints | None:
     """The pointer as a ROS 2 node when the cell runs ros2 (and leaves the points to it)."""
     if not node.settings.pointer_publishes_ros2:
         return None
-    try:
-        from services.pointer.ros_points import RosPoints
-    except ImportError as exc:
-        raise SystemExit(
-            f"pointer: the cell runs ros2 with ros2.points_from = 'pointer', which needs the "
-            f"ros2 extra ({exc.name}): pip install 'deixis[ros2]', or set "
-            "ros2.points_from = 'node'"
-        ) from exc
-    ros = RosPoints(node.session, node.settings)
+    ros = ros_points_class()(node.session, node.settings)
     log.info("pointed points also on ROS 2 as node %s", ros.graph.name.name)
     return ros
 

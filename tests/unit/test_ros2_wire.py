@@ -4,6 +4,7 @@ strings, the attachment, CDR round trips; and the conversions, robot frame inclu
 from __future__ import annotations
 
 import struct
+import sys
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from schemas.base import Point3
 from schemas.interaction import RobotCommand
 from schemas.pointer import PointedPoint
 from services.geometry import RigidTransform, quat_from_axis_angle
+from services.pointer.service import ros_points_class
 from services.rmw import rostype
 from services.rmw.attachment import Attachment, AttachmentError, gid_of
 from services.rmw.names import (
@@ -31,7 +33,7 @@ from services.ros2 import convert
 from services.ros2 import types as t
 from services.workspace.model import WorkspaceModel
 from services.workspace.robot_frame import RobotFrameModel
-from settings import Settings
+from settings import Settings, SettingsError
 
 # From rmw_zenoh docs/design.md.
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
@@ -225,6 +227,18 @@ def test_who_puts_the_pointed_points_on_ros(
 ) -> None:
     s = Settings.model_validate({"services": services, "ros2": {"points_from": points_from}})
     assert s.pointer_publishes_ros2 is pointer_publishes
+
+
+def test_without_the_ros2_extra_the_pointer_says_what_to_install(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The pointer imports its ROS 2 publisher only when the cell runs ros2; without xxhash
+    that is a settings error (exit 2) naming the fix, not a crash."""
+    monkeypatch.setitem(sys.modules, "xxhash", None)  # an import of it now fails
+    for name in ("services.pointer.ros_points", "services.rmw.graph", "services.rmw.attachment"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    with pytest.raises(SettingsError, match=r"pip install 'deixis\[ros2\]'.*points_from = 'node'"):
+        ros_points_class()
 
 
 def test_a_constructed_robot_frame_moves_the_workplane_point_and_joins_the_tree() -> None:
