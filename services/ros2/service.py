@@ -24,6 +24,7 @@ from schemas.interaction import RobotCommand
 from schemas.pointer import PointedPoint
 from services.rmw.graph import RosPublisher
 from services.rmw.names import DEFAULT_QOS, TF_STATIC_QOS, NodeName, resolve
+from services.rmw.point_cdr import stamp_parts
 from services.rmw.pointed import Frames
 from services.ros2 import convert
 from services.ros2 import types as t
@@ -155,14 +156,13 @@ class Ros2Node:
         pp = rx.msg
         workspace, robot = self.workspace, self.robot
         try:
-            for frame, payload in convert.pointed_cdr_frames(
-                pp, self.frames, robot if self.relays_points else None
-            ):
-                if not self.relays_points:  # the pointer put it already: the stamp's check only
-                    break
-                pub = self.pointed[(pp.hand, frame)]
-                pub.publish_raw(payload, int(pp.frame_stamp * 1e9))
-                self.node.count_published(pub.key)
+            if self.relays_points:
+                for frame, payload in convert.pointed_cdr_frames(pp, self.frames, robot):
+                    pub = self.pointed[(pp.hand, frame)]
+                    pub.publish_raw(payload, int(pp.frame_stamp * 1e9))
+                    self.node.count_published(pub.key)
+            else:  # the pointer put them already: only whether ROS time holds the stamp
+                stamp_parts(pp.frame_stamp)
         except ValueError as exc:  # the stamp: raised before the first frame goes out
             self._refuse_off_loop(rx.key, "not_ros", str(exc))
             return
