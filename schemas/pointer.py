@@ -18,6 +18,7 @@ RayModel = Literal[
     "blend",
     "shoulder_fingertip",
     "eye_fingertip",
+    "sight_fingertip",
 ]
 
 
@@ -44,7 +45,8 @@ class PointedPoint(Message):
     #: 2: the optional `index_knuckle` and `eye` points of a layout that has them.
     #: 3: `elbow`, `ray`, and the point's uncertainty (`covariance`, `bias_sigma_m`).
     #: 4: `point_robot`, the point in the robot base frame once a robot frame is known.
-    schema_version = 4
+    #: 5: `eyes` and `fingertip`, the points the `sight_fingertip` ray runs through.
+    schema_version = 5
 
     camera_id: str = Field(min_length=1)
     hand: Hand
@@ -68,6 +70,15 @@ class PointedPoint(Message):
     )
     eye: Point3 | None = Field(
         default=None, description="eye on this hand's side, when the pose layout has it"
+    )
+    eyes: Point3 | None = Field(
+        default=None, description="midpoint of both eyes, when the pose layout has them"
+    )
+    fingertip: Point3 | None = Field(
+        default=None,
+        description="the pointing fingertip found in the depth image beyond the wrist "
+        "(services/pointer/fingertip.py), when the layout has the elbow and wrist and the depth "
+        "image shows a finger",
     )
     ray: RayModel = Field(
         default="shoulder_wrist", description="the ray `point` was cast along (pointer.ray)"

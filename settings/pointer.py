@@ -129,7 +129,10 @@ class KeypointSigma(Section):
     evaluate pose --backend blazepose`): median radial error shoulder 6.0, elbow 6.5, wrist 3.8
     px. For a round 2D Gaussian the median radius is 1.177 sigma, hence 5.1, 5.5, 3.2 px per
     axis. The index knuckle and the eye were not measured against their own truth: they take the
-    wrist's value (small, sharp landmarks).
+    wrist's value (small, sharp landmarks). `eyes` is the midpoint of both eyes (each with
+    the eye's sigma, so 1/sqrt(2) of it); `fingertip` is found in the depth image
+    (services/pointer/fingertip.py), a median 0.8 cm from the rendered tip on the tuning
+    sweep, about 2 px at 1.8 m.
     """
 
     shoulder: float = Field(default=5.1, ge=0, le=100)
@@ -137,6 +140,8 @@ class KeypointSigma(Section):
     wrist: float = Field(default=3.2, ge=0, le=100)
     index: float = Field(default=3.2, ge=0, le=100)
     eye: float = Field(default=3.2, ge=0, le=100)
+    eyes: float = Field(default=2.3, ge=0, le=100)
+    fingertip: float = Field(default=2.0, ge=0, le=100)
 
     def as_map(self) -> dict[str, float]:
         return {
@@ -145,6 +150,8 @@ class KeypointSigma(Section):
             "wrist": self.wrist,
             "index": self.index,
             "eye": self.eye,
+            "eyes": self.eyes,
+            "fingertip": self.fingertip,
         }
 
 
@@ -206,7 +213,9 @@ class PointerSettings(Section):
     ray: RayModel = Field(
         default="shoulder_wrist",
         description="deixis mode's pointing ray (services/pointer/rays.py): shoulder_wrist, "
-        "elbow_wrist, shoulder_index, eye_index, blend, shoulder_fingertip, eye_fingertip; a "
+        "elbow_wrist, shoulder_index, eye_index, blend, shoulder_fingertip, eye_fingertip, "
+        "sight_fingertip (from between shoulder and eyes through the fingertip the depth image "
+        "shows); a "
         "hand without the ray's joints has no point (no other ray stands in)",
     )
     uncertainty: UncertaintySettings = Field(default_factory=UncertaintySettings)

@@ -148,6 +148,8 @@ class RayPoints:
     index_knuckle: Vec | None = None
     eye: Vec | None = None
     elbow: Vec | None = None
+    eyes: Vec | None = None
+    fingertip: Vec | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -191,6 +193,8 @@ def sample_of(point: PointedPoint, truth_camera: Vec, truth_workplane: Vec | Non
             _vec(point.index_knuckle),
             _vec(point.eye),
             _vec(point.elbow),
+            _vec(point.eyes),
+            _vec(point.fingertip),
         )
         if point.mode == "deixis"
         else None

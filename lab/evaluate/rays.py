@@ -43,6 +43,8 @@ RAYS: dict[str, str | tuple[str, str]] = {
     "eye_wrist": ("eye", "wrist"),
     "shoulder_fingertip": "shoulder_fingertip",
     "eye_fingertip": "eye_fingertip",
+    "sight_fingertip": "sight_fingertip",
+    "shoulder_measured_fingertip": ("shoulder", "fingertip"),
     "shoulder_wrist_surface": "shoulder_wrist",
     "shoulder_fingertip_surface": "shoulder_fingertip",
     "shoulder_wrist_centre": "shoulder_wrist",
@@ -76,7 +78,7 @@ def along_view(point: Vec | None, by_m: float) -> Vec | None:
 
 
 #: Points beyond shoulder and wrist: without any of them there is nothing new to measure.
-EXTRA_POINTS = ("elbow", "index_knuckle", "eye")
+EXTRA_POINTS = ("elbow", "index_knuckle", "eye", "eyes", "fingertip")
 
 
 def ray_of(name: str, p: RayPoints, joint_depth_m: Mapping[str, float] | None = None) -> Ray | None:
@@ -93,6 +95,8 @@ def ray_of(name: str, p: RayPoints, joint_depth_m: Mapping[str, float] | None = 
         "wrist": p.wrist,
         "index": p.index_knuckle,
         "eye": p.eye,
+        "eyes": p.eyes,
+        "fingertip": p.fingertip,
     }
     wanted = _placement(name)
     if wanted is not None:

@@ -5,7 +5,7 @@ Pure: keypoints, the frame's own depth and intrinsics, and the workspace in; a r
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 
@@ -19,7 +19,8 @@ from services.geometry import (
     deproject_keypoints,
     intersect_ray_plane,
 )
-from services.pointer.rays import Ray, make_ray
+from services.pointer.fingertip import find_fingertip
+from services.pointer.rays import HAND_PER_FOREARM, NEEDS, Ray, make_ray
 from services.workspace.model import WorkspaceModel
 
 FloatArray = NDArray[np.float64]
@@ -30,6 +31,9 @@ FloatArray = NDArray[np.float64]
 #: operator's pointing hand it sits a median 33 px from the rendered fingertip, against 3 px for
 #: the wrist) and the eye on the hand's side, for rays that aim with them.
 EXTRA_JOINTS = ("elbow", "index", "eye")
+#: The forearm length (m) the fingertip search scales its reach by is clipped to this range, so
+#: an elbow deprojected onto the wall behind cannot send the search across the table.
+FOREARM_RANGE_M = (0.15, 0.35)
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,7 +51,9 @@ class Observation:
 class HandHit:
     """`point` is set only when `reason == "ok"`; shoulder/wrist whenever they deprojected, and
     elbow/index_knuckle/eye (`{hand}_elbow`, `{hand}_index`, `{hand}_eye`) too when the person
-    has them. `ray` is the model the point was cast along; `observed` holds what each joint
+    has them, `eyes` (both eyes' midpoint) when the person has both, and `fingertip` when the
+    depth image shows one beyond the wrist (services/pointer/fingertip.py), whatever the ray,
+    so that other rays can be compared on the same frames. `ray` is the model the point was cast along; `observed` holds what each joint
     that deprojected was made from ("shoulder", "elbow", "wrist", "index", "eye")."""
 
     hand: str
@@ -58,6 +64,8 @@ class HandHit:
     elbow: FloatArray | None = None
     index_knuckle: FloatArray | None = None
     eye: FloatArray | None = None
+    eyes: FloatArray | None = None
+    fingertip: FloatArray | None = None
     ray: str = "shoulder_wrist"
     observed: Mapping[str, Observation] = field(default_factory=dict)
 
@@ -79,6 +87,8 @@ def _hand_hit(
         got["elbow"],
         got["index"],
         got["eye"],
+        got.get("eyes"),
+        got.get("fingertip"),
         ray,
         observed,
     )
@@ -120,19 +130,16 @@ def locate_hands(
     """
     joints = ("shoulder", "wrist", *EXTRA_JOINTS)
     names = [f"{h}_{j}" for h in hands for j in joints]
-    uv = np.full((len(names), 2), np.nan)
-    scores = np.zeros(len(names))
-    for i, name in enumerate(names):
-        kp = person.keypoints.get(name)
-        if kp is not None:
-            uv[i] = (kp.u, kp.v)
-            scores[i] = kp.score
+    uv, scores = _pixels_and_scores(person, names)
     points, valid = deproject_keypoints(intr, depth, depth_scale, uv, scores, min_score, window)
+    surface = points.copy()
     surface_z = points[:, 2].copy()
     if joint_depth_m:
         behind = np.array([joint_depth_m.get(n.rsplit("_", 1)[1], 0.0) for n in names])
         points = behind_surface(points, behind)
     out: dict[str, HandHit] = {}
+    need = NEEDS.get(ray, ())
+    eyes = _eyes(person, intr, depth, depth_scale, min_score, window)
     for k, hand in enumerate(hands):
         at = {j: len(joints) * k + i for i, j in enumerate(joints)}
         got = {j: (points[i] if valid[i] else None) for j, i in at.items()}
@@ -141,20 +148,25 @@ def locate_hands(
             for j, i in at.items()
             if valid[i]
         }
+        got["eyes"] = None if eyes is None else eyes[0]
+        if eyes is not None:
+            observed["eyes"] = eyes[1]
+        tip = None
+        if valid[at["wrist"]] and valid[at["elbow"]]:
+            wrist, elbow = surface[at["wrist"]], surface[at["elbow"]]
+            fore = wrist - elbow
+            hand_length = HAND_PER_FOREARM * float(np.clip(np.linalg.norm(fore), *FOREARM_RANGE_M))
+            tip = find_fingertip(
+                depth, depth_scale, intr, workspace.plane, wrist, fore, hand_length
+            )
+        got["fingertip"] = None if tip is None else tip.point
+        if tip is not None:
+            observed["fingertip"] = Observation(tip.u, tip.v, 1.0, tip.z)
 
         hit = partial(_hand_hit, hand, got, ray, observed)
         made = make_ray(ray, got)
         if not isinstance(made, Ray):
-            kind = (
-                "no_keypoint"
-                if any(
-                    f"{hand}_{j}" not in person.keypoints
-                    or person.keypoints[f"{hand}_{j}"].score < min_score
-                    for j in made
-                )
-                else "no_depth"
-            )
-            out[hand] = hit(f"{kind}: {' and '.join(made)}")
+            out[hand] = hit(_missing_reason(person, hand, made, min_score))
             continue
         hits = intersect_ray_plane(made.origin, made.through, workspace.plane)
         status = hits.reasons[0]
@@ -164,7 +176,13 @@ def locate_hands(
         if max_below_m is not None:
             below = -float(workspace.plane.signed_distance(made.through)[0])
             if below > max_below_m:
-                far = "index knuckle" if ray.endswith("_index") else "wrist"
+                far = (
+                    "index knuckle"
+                    if ray.endswith("_index")
+                    else "fingertip"
+                    if "fingertip" in need
+                    else "wrist"
+                )
                 out[hand] = hit(f"{far} below table")
                 continue
         point = hits.points[0]
@@ -173,3 +191,56 @@ def locate_hands(
             continue
         out[hand] = hit("ok", point)
     return out
+
+
+def _pixels_and_scores(
+    person: Person2D, names: Sequence[str]
+) -> tuple[FloatArray, NDArray[np.float64]]:
+    """The named keypoints' pixels (NaN where absent) and scores (0 where absent), in order,
+    as `deproject_keypoints` takes them."""
+    uv = np.full((len(names), 2), np.nan)
+    scores = np.zeros(len(names))
+    for i, name in enumerate(names):
+        kp = person.keypoints.get(name)
+        if kp is not None:
+            uv[i] = (kp.u, kp.v)
+            scores[i] = kp.score
+    return uv, scores
+
+
+def _missing_reason(person: Person2D, hand: str, missing: list[str], min_score: float) -> str:
+    """Why a ray's joints are missing: a keypoint the model did not give (or gave below
+    `min_score`; "eyes" needs both), else a hole in the depth there; the fingertip last, as it
+    is looked for only beyond a wrist and elbow that were found."""
+
+    def named(joint: str) -> list[str]:
+        return ["left_eye", "right_eye"] if joint == "eyes" else [f"{hand}_{joint}"]
+
+    joints = [j for j in missing if j != "fingertip"]
+    if not joints:
+        return "no_fingertip: none in the depth image beyond the wrist"
+    unseen = any(
+        name not in person.keypoints or person.keypoints[name].score < min_score
+        for j in joints
+        for name in named(j)
+    )
+    return f"{'no_keypoint' if unseen else 'no_depth'}: {' and '.join(joints)}"
+
+
+def _eyes(
+    person: Person2D,
+    intr: Intrinsics,
+    depth: NDArray[np.uint16],
+    depth_scale: float,
+    min_score: float,
+    window: int,
+) -> tuple[FloatArray, Observation] | None:
+    """Both eyes' midpoint, the joint "eyes" (None unless both deprojected), and its observation,
+    is the mean of theirs, which deprojects to the midpoint up to the eyes' depth difference."""
+    uv, scores = _pixels_and_scores(person, ("left_eye", "right_eye"))
+    points, valid = deproject_keypoints(intr, depth, depth_scale, uv, scores, min_score, window)
+    if not bool(valid.all()):
+        return None
+    u, v = uv.mean(axis=0)
+    seen = Observation(float(u), float(v), float(scores.min()), float(points[:, 2].mean()))
+    return points.mean(axis=0), seen

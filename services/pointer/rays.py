@@ -14,6 +14,11 @@ direction, and people aim with the forearm and finger, so deixis can cast others
   BlazePose index landmark is the knuckle). Eye->fingertip is the line people sight along
   (Mayer et al., CHI 2015; Henriques et al. 2014), shoulder->fingertip the reference's line moved
   to the finger.
+- `sight_fingertip`: from a point `SIGHT_EYE_WEIGHT` of the way from the shoulder to the eyes'
+  midpoint, through the fingertip the depth image shows (services/pointer/fingertip.py): the
+  sighting line of people who put the fingertip between eye and target (Herbort & Kunde
+  2016, 2018) without sighting along it exactly. The midpoint, not one eye, since which eye
+  dominates is not known (it is the hand's side for about 70 % of people).
 
 Pure numpy: camera-frame points in, (origin, through) out, or the names of what is missing.
 """
@@ -40,6 +45,14 @@ FULL_BEND_DEG = 30.0
 #: the person's own segments, so no height is needed.
 HAND_PER_FOREARM = 0.108 / 0.146
 
+#: `sight_fingertip`'s origin: this share of the way from the shoulder to the eyes' midpoint.
+#: Chosen on the tuning sweep (seed 101, 12 scenarios, BlazePose): 0.2-0.28 are within 0.05 cm
+#: of each other there, 0 (shoulder->fingertip) misses by 1.4 cm more and 0.5 by 1.7 cm more.
+#: The simulated operator aims from 0.28 of the way to its sighting eye, a value fitted to the
+#: paper's error (services/camera/README.md), so on the simulation this recovers its own
+#: parameter; a person's own weight is theirs, which the online correction learns around.
+SIGHT_EYE_WEIGHT = 0.25
+
 #: Each plain ray by name: (origin joint, through joint).
 LINES: dict[str, tuple[str, str]] = {
     "shoulder_wrist": ("shoulder", "wrist"),
@@ -53,6 +66,7 @@ NEEDS: dict[str, tuple[str, ...]] = {
     "blend": ("shoulder", "elbow", "wrist"),
     "shoulder_fingertip": ("shoulder", "elbow", "wrist"),
     "eye_fingertip": ("eye", "elbow", "wrist"),
+    "sight_fingertip": ("shoulder", "eyes", "fingertip"),
 }
 #: The fingertip rays: their origin joint.
 FINGERTIP_ORIGIN = {"shoulder_fingertip": "shoulder", "eye_fingertip": "eye"}
@@ -95,8 +109,8 @@ def make_ray(
     joints: Mapping[str, FloatArray | None],
     full_bend_deg: float = FULL_BEND_DEG,
 ) -> Ray | list[str]:
-    """The model's ray from `joints` ("shoulder", "elbow", "wrist", "index", "eye"), or the
-    names of the joints it needs and does not have."""
+    """The model's ray from `joints` ("shoulder", "elbow", "wrist", "index", "eye", "eyes",
+    "fingertip"), or the names of the joints it needs and does not have."""
     need = NEEDS.get(model)
     if need is None:
         raise ValueError(f"unknown ray model {model!r}: one of {', '.join(NEEDS)}")
@@ -112,6 +126,10 @@ def make_ray(
         o, e, w = joints[FINGERTIP_ORIGIN[model]], joints["elbow"], joints["wrist"]
         assert o is not None and e is not None and w is not None
         return Ray(o, fingertip(e, w))
+    if model == "sight_fingertip":
+        s, eyes, tip = joints["shoulder"], joints["eyes"], joints["fingertip"]
+        assert s is not None and eyes is not None and tip is not None
+        return Ray(sight_origin(s, eyes), tip)
     s, e, w = joints["shoulder"], joints["elbow"], joints["wrist"]
     assert s is not None and e is not None and w is not None
     k = blend_weight(elbow_bend_deg(s, e, w), full_bend_deg)
@@ -124,6 +142,13 @@ def make_ray(
     if n < 1e-9:
         return Ray(s, w)
     return Ray(w - d / n, w)  # a point one metre behind the wrist: the ray starts at the wrist
+
+
+def sight_origin(shoulder: FloatArray, eyes: FloatArray) -> FloatArray:
+    """Where `sight_fingertip` starts: `SIGHT_EYE_WEIGHT` from the shoulder toward the eyes
+    (points (3,) or rows (N, 3))."""
+    out: FloatArray = shoulder + SIGHT_EYE_WEIGHT * (eyes - shoulder)
+    return out
 
 
 def _unit(v: FloatArray) -> FloatArray | None:

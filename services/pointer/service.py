@@ -331,6 +331,10 @@ class Pointer:
                             else Point3.of(cam_frame, hit.index_knuckle)
                         ),
                         eye=None if hit.eye is None else Point3.of(cam_frame, hit.eye),
+                        eyes=None if hit.eyes is None else Point3.of(cam_frame, hit.eyes),
+                        fingertip=(
+                            None if hit.fingertip is None else Point3.of(cam_frame, hit.fingertip)
+                        ),
                         track_id=None if person is None else person.track_id,
                         frame_seq=frame.seq,
                         frame_stamp=frame.stamp,

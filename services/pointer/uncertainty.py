@@ -26,7 +26,14 @@ from numpy.typing import NDArray
 from services.geometry import Intrinsics, Plane, WorkplaneFrame, deproject
 from services.geometry.workplane import camera_to_workplane
 from services.pointer.locate import Observation, behind_surface
-from services.pointer.rays import FINGERTIP_ORIGIN, FULL_BEND_DEG, LINES, NEEDS, fingertip
+from services.pointer.rays import (
+    FINGERTIP_ORIGIN,
+    FULL_BEND_DEG,
+    LINES,
+    NEEDS,
+    fingertip,
+    sight_origin,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -151,6 +158,8 @@ def rays_batch(
         return points[o], points[t]
     if model in FINGERTIP_ORIGIN:
         return points[FINGERTIP_ORIGIN[model]], fingertip(points["elbow"], points["wrist"])
+    if model == "sight_fingertip":
+        return sight_origin(points["shoulder"], points["eyes"]), points["fingertip"]
     s, e, w = points["shoulder"], points["elbow"], points["wrist"]
     upper, fore = e - s, w - e
     nu = np.linalg.norm(upper, axis=1)

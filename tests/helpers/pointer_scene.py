@@ -10,9 +10,19 @@ from schemas.pose import BBox, Keypoint2D, People2D, Person2D
 from services.geometry import Intrinsics, project
 from services.pointer.service import _FrameDecoded
 from services.runtime.images import depth_image, rgb_image
+from settings import Settings, load_settings
 
 CORNERS = np.array([[-0.4, 0.3, 1.2], [-0.4, -0.3, 1.2], [0.4, -0.3, 1.2], [0.4, 0.3, 1.2]])
 INTR = Intrinsics(width=640, height=480, fx=500.0, fy=500.0, ppx=320.0, ppy=240.0)
+#: This scene's arms are joints only, with no eyes and no finger in the depth image, so tests of
+#: the pointer's parts (correction, modes, robot frame) cast the reference's line through them;
+#: tests/unit/test_pointer_locate_rays.py draws a finger for the default ray.
+SHOULDER_WRIST = 'pointer.ray="shoulder_wrist"'
+
+
+def scene_settings(overrides: list[str] | tuple[str, ...] = ()) -> Settings:
+    """The default settings with these overrides, deixis casting shoulder->wrist."""
+    return load_settings(overrides=[SHOULDER_WRIST, *overrides])
 
 
 def depth_with(points: dict[str, np.ndarray], table_z: float = 1.2) -> np.ndarray:
@@ -22,6 +32,20 @@ def depth_with(points: dict[str, np.ndarray], table_z: float = 1.2) -> np.ndarra
         u, v = project(INTR, p)[0]
         r, c = round(float(v)), round(float(u))
         depth[r - 3 : r + 4, c - 3 : c + 4] = round(float(p[2]) * 1000)
+    return depth
+
+
+def paint_segment(
+    depth: np.ndarray, start: np.ndarray, end: np.ndarray, half_width_px: int = 2
+) -> np.ndarray:
+    """`depth` with a limb from `start` to `end` (camera frame) drawn in, 2 * half_width + 1
+    pixels wide, each pixel at the depth of the segment's point there: a finger, say."""
+    for k in np.linspace(0.0, 1.0, 400):
+        p = start + k * (end - start)
+        u, v = project(INTR, p)[0]
+        r, c = round(float(v)), round(float(u))
+        w = half_width_px
+        depth[r - w : r + w + 1, c - w : c + w + 1] = round(float(p[2]) * 1000)
     return depth
 
 

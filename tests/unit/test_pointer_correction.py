@@ -21,8 +21,15 @@ from services.pointer.correction import (
 )
 from services.pointer.service import Pointer
 from services.workspace.model import WorkspaceModel
-from settings import SettingsError, load_settings
-from tests.helpers.pointer_scene import CORNERS, decoded_frame, depth_with, people_of, person_at
+from settings import SettingsError
+from tests.helpers.pointer_scene import (
+    CORNERS,
+    decoded_frame,
+    depth_with,
+    people_of,
+    person_at,
+    scene_settings,
+)
 
 TARGETS = np.array(
     [
@@ -142,8 +149,8 @@ def test_pointer_applies_the_correction_to_deixis_mode_only(tmp_path: Path) -> N
     path = tmp_path / "corr.json"
     path.write_text(json.dumps(shift.to_json()))
     overrides = ['pointer.modes=["deixis", "reference"]', f"pointer.correction_file={path}"]
-    pointer = Pointer(load_settings(overrides=overrides), ws)
-    plain = Pointer(load_settings(overrides=overrides[:1]), ws)
+    pointer = Pointer(scene_settings(overrides), ws)
+    plain = Pointer(scene_settings(overrides[:1]), ws)
     shoulder = np.array([0.0, -0.2, 0.6])
     target = np.array([0.1, 0.1, 1.2 + 0.02])
     pts = {"right_shoulder": shoulder, "right_wrist": shoulder + 0.5 * (target - shoulder)}
@@ -170,7 +177,7 @@ def test_pointer_applies_the_correction_to_deixis_mode_only(tmp_path: Path) -> N
     assert abs(mine.point_workplane.z) < 1e-9  # still on the table
     assert got[("reference", "right")].point == ref[("reference", "right")].point
     with pytest.raises(SettingsError, match="correction_file"):
-        Pointer(load_settings(overrides=[f"pointer.correction_file={tmp_path / 'nope.json'}"]), ws)
+        Pointer(scene_settings([f"pointer.correction_file={tmp_path / 'nope.json'}"]), ws)
 
 
 def test_a_table_map_stretches_the_points_covariance_as_it_stretches_the_point(
@@ -184,8 +191,8 @@ def test_a_table_map_stretches_the_points_covariance_as_it_stretches_the_point(
     )
     path = tmp_path / "corr.json"
     path.write_text(json.dumps(stretch.to_json()))
-    pointer = Pointer(load_settings(overrides=[f"pointer.correction_file={path}"]), ws)
-    plain = Pointer(load_settings(), ws)
+    pointer = Pointer(scene_settings([f"pointer.correction_file={path}"]), ws)
+    plain = Pointer(scene_settings(), ws)
     shoulder = np.array([0.0, -0.2, 0.6])
     target = np.array([0.1, 0.1, 1.2 + 0.02])
     rng = np.random.default_rng(3)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from services.pointer.locate import HandHit, locate_hands
-from services.pointer.rays import RAY_MODELS
+from services.pointer.rays import RAY_MODELS, sight_origin
 from services.workspace.model import WorkspaceModel
-from tests.helpers.pointer_scene import CORNERS, INTR, depth_with, person_at
+from tests.helpers.pointer_scene import CORNERS, INTR, depth_with, paint_segment, person_at
 
 # A right arm over the table z = 1.2 (camera frame), elbow bent 48 deg (past blend's full bend).
 BENT = {
@@ -27,9 +27,14 @@ LINE = {
     "eye_index": ("eye", "index"),
     "shoulder_fingertip": ("shoulder", "fingertip"),
     "eye_fingertip": ("eye", "fingertip"),
+    "sight_fingertip": ("sight", "fingertip"),
 }
+#: The other eye (BENT's "eye" is the right one): `sight_fingertip` starts toward their midpoint.
+LEFT_EYE = np.array([-0.06, -0.2, 0.5])
 # The fingertip the fingertip rays pass: the forearm carried on by a hand (0.108 / 0.146 of it).
+# The depth image shows that finger (`locate` draws it), which `sight_fingertip` finds.
 POINTS = dict(BENT, fingertip=BENT["wrist"] + 0.108 / 0.146 * (BENT["wrist"] - BENT["elbow"]))
+POINTS["sight"] = sight_origin(BENT["shoulder"], (BENT["eye"] + LEFT_EYE) / 2)
 
 
 def on_table(o: np.ndarray, t: np.ndarray, z: float = 1.2) -> np.ndarray:
@@ -46,10 +51,18 @@ def locate(
     max_below_m: float | None = None,
 ) -> HandHit:
     named = {f"right_{j}": p for j, p in joints.items()}
+    if "eye" in joints:
+        named["left_eye"] = joints["eye"] + (LEFT_EYE - BENT["eye"])
+    if depth is None:
+        depth = depth_with(named)
+        wrist, elbow = joints["wrist"], joints.get("elbow")
+        if elbow is not None:
+            hand = 0.108 / 0.146 * (wrist - elbow)  # drawn clear of the wrist's own patch
+            paint_segment(depth, wrist + 0.15 * hand, wrist + hand)
     return locate_hands(
         person_at(named),
         ["right"],
-        depth_with(named) if depth is None else depth,
+        depth,
         0.001,
         INTR,
         ws or WorkspaceModel.from_corners("cam0", CORNERS),
@@ -69,8 +82,18 @@ def test_each_ray_model_hits_where_its_line_meets_the_table(model: str) -> None:
     expected = on_table(POINTS[o], POINTS[t])
     assert hit.reason == "ok" and hit.ray == model and hit.point is not None
     assert np.linalg.norm(hit.point - expected) < 0.01
-    others = [on_table(POINTS[a], POINTS[b]) for m, (a, b) in LINE.items() if (a, b) != (o, t)]
+    # The sight origin lies a quarter of the way from the shoulder to the eyes: its line and
+    # shoulder->fingertip's meet the table 1.5 cm apart here, closer than the others.
+    near = {"shoulder_fingertip": "sight_fingertip", "sight_fingertip": "shoulder_fingertip"}
+    others = [
+        on_table(POINTS[a], POINTS[b])
+        for m, (a, b) in LINE.items()
+        if (a, b) != (o, t) and near.get(model) != m
+    ]
     assert all(float(np.linalg.norm(hit.point - e)) > 0.03 for e in others)
+    if model in near:
+        twin = LINE[near[model]]
+        assert np.linalg.norm(hit.point - on_table(POINTS[twin[0]], POINTS[twin[1]])) > 0.01
 
 
 def test_blend_of_a_straight_arm_is_the_shoulder_wrist_line() -> None:
@@ -100,6 +123,20 @@ def test_a_missing_joint_names_itself_and_no_other_ray_stands_in() -> None:
     assert locate(coco, "shoulder_wrist", depth=depth).reason == "ok"
 
 
+def test_the_sight_ray_needs_both_eyes_and_a_finger_in_the_depth_image() -> None:
+    assert locate(BENT, "sight_fingertip").reason == "ok"
+    no_eyes = {j: BENT[j] for j in ("shoulder", "elbow", "wrist")}
+    assert locate(no_eyes, "sight_fingertip").reason == "no_keypoint: eyes"
+    named = {f"right_{j}": p for j, p in BENT.items()}
+    named["left_eye"] = LEFT_EYE
+    bare = depth_with(named)  # the joints' patches but no finger beyond the wrist
+    hit = locate(BENT, "sight_fingertip", depth=bare)
+    assert hit.reason.startswith("no_fingertip") and hit.point is None and hit.fingertip is None
+    found = locate(BENT, "sight_fingertip")
+    assert found.fingertip is not None and found.eyes is not None
+    assert np.linalg.norm(found.fingertip - POINTS["fingertip"]) < 0.01
+
+
 @pytest.mark.parametrize("model", RAY_MODELS)
 def test_workspace_and_below_table_checks_hold_for_every_model(model: str) -> None:
     # The same table plane, its workspace 0.9 m to the side: every line meets it outside.
@@ -109,7 +146,10 @@ def test_workspace_and_below_table_checks_hold_for_every_model(model: str) -> No
     under = {j: p + np.array([0.0, 0.0, 0.42]) for j, p in BENT.items()}
     under["shoulder"] = BENT["shoulder"] + np.array([0.0, 0.0, 0.42 - 0.3])
     under["eye"] = BENT["eye"] + np.array([0.0, 0.0, 0.3])
-    far = "index knuckle" if model.endswith("_index") else "wrist"
     hit = locate(under, model, max_below_m=0.05)
+    if model == "sight_fingertip":  # the table hides a finger under it from the camera
+        assert hit.reason.startswith("no_fingertip"), hit.reason
+        return
+    far = "index knuckle" if model.endswith("_index") else "wrist"
     assert hit.reason == f"{far} below table", hit.reason
     assert locate(under, model, max_below_m=1.0).reason != f"{far} below table"

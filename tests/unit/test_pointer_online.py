@@ -25,8 +25,15 @@ from services.pointer.online import (
 )
 from services.pointer.service import Pointer
 from services.workspace.model import WorkspaceModel
-from settings import SettingsError, load_settings
-from tests.helpers.pointer_scene import CORNERS, decoded_frame, depth_with, people_of, person_at
+from settings import SettingsError
+from tests.helpers.pointer_scene import (
+    CORNERS,
+    decoded_frame,
+    depth_with,
+    people_of,
+    person_at,
+    scene_settings,
+)
 
 RNG_SEED = 3
 TABLE_LO, TABLE_HI = np.array([0.05, 0.05]), np.array([0.75, 0.55])
@@ -231,12 +238,12 @@ def test_params_and_settings_say_what_to_fix() -> None:
     with pytest.raises(ValueError, match="min_affine_pairs"):
         OnlineParams(min_affine_pairs=2)
     with pytest.raises(SettingsError, match="forgetting"):
-        load_settings(overrides=["pointer.online_correction.forgetting=1.5"])
+        scene_settings(["pointer.online_correction.forgetting=1.5"])
     with pytest.raises(SettingsError, match="sources"):
-        load_settings(overrides=['pointer.online_correction.sources=["grasp", "grasp"]'])
+        scene_settings(['pointer.online_correction.sources=["grasp", "grasp"]'])
     with pytest.raises(SettingsError, match="max_scale"):
-        load_settings(overrides=["pointer.online_correction.max_scale=2"])
-    assert load_settings().pointer.online_correction.enabled is False  # off by default
+        scene_settings(["pointer.online_correction.max_scale=2"])
+    assert scene_settings().pointer.online_correction.enabled is False  # off by default
 
 
 def _confirmation(**extra: object) -> PointingConfirmation:
@@ -283,7 +290,7 @@ def test_the_pointer_learns_from_confirmations_after_its_file_correction(tmp_pat
         f"pointer.correction_file={path}",
         'pointer.online_correction.sources=["grasp", "evaluation"]',
     ]
-    pointer = Pointer(load_settings(overrides=on), ws)
+    pointer = Pointer(scene_settings(on), ws)
     shoulder = np.array([0.0, -0.2, 0.6])
     aim = np.array([0.1, 0.1, 1.2 + 0.02])
     pts = {"right_shoulder": shoulder, "right_wrist": shoulder + 0.5 * (aim - shoulder)}
@@ -295,7 +302,7 @@ def test_the_pointer_learns_from_confirmations_after_its_file_correction(tmp_pat
     gesture = Point3(frame="workplane", x=g.x, y=g.y, z=0.0)
     # wrong camera, a hand it does not point, a source it does not learn from, another operator
     assert pointer.confirm(_confirmation(camera_id="cam9"))[0] == "wrong_camera"  # type: ignore[index]
-    left_only = Pointer(load_settings(overrides=[*on[:1], 'pointer.hands=["left"]']), ws)
+    left_only = Pointer(scene_settings([*on[:1], 'pointer.hands=["left"]']), ws)
     assert left_only.confirm(_confirmation())[0] == "wrong_hand"  # type: ignore[index]
     assert pointer.confirm(_confirmation(source="speech"))[0] == "source_off"  # type: ignore[index]
     assert pointer.confirm(_confirmation(track_id=8))[0] == "other_operator"  # type: ignore[index]
@@ -317,13 +324,13 @@ def test_the_pointer_learns_from_confirmations_after_its_file_correction(tmp_pat
     assert _run(pointer, person, depth, 6).point_workplane.x == pytest.approx(truth.x, abs=1e-6)  # type: ignore[union-attr]
     assert pointer.reset_online(PointingReset(camera_id="cam0", stamp=2.0)) is None
     assert _run(pointer, person, depth, 6).filter == "moving_average+correction"
-    off = Pointer(load_settings(), ws)
+    off = Pointer(scene_settings(), ws)
     assert off.online is None and off.confirm(_confirmation())[0] == "online_correction_off"  # type: ignore[index]
 
 
 def test_a_new_operator_resets_the_pointers_online_correction() -> None:
     ws = WorkspaceModel.from_corners("cam0", CORNERS)
-    pointer = Pointer(load_settings(overrides=["pointer.online_correction.enabled=true"]), ws)
+    pointer = Pointer(scene_settings(["pointer.online_correction.enabled=true"]), ws)
     shoulder = np.array([0.0, -0.2, 0.6])
     aim = np.array([0.1, 0.1, 1.22])
     pts = {"right_shoulder": shoulder, "right_wrist": shoulder + 0.5 * (aim - shoulder)}
@@ -380,7 +387,7 @@ def test_a_point_that_is_not_finite_is_published_invalid_and_the_pointer_goes_on
     """The last guard behind the online correction's: a correction that made the point NaN
     crashed the pointer (Point3 refuses NaN). Now that frame's point is invalid, `non_finite`."""
     ws = WorkspaceModel.from_corners("cam0", CORNERS)
-    pointer = Pointer(load_settings(), ws)
+    pointer = Pointer(scene_settings(), ws)
     shoulder = np.array([0.0, -0.2, 0.6])
     aim = np.array([0.1, 0.1, 1.22])
     pts = {"right_shoulder": shoulder, "right_wrist": shoulder + 0.5 * (aim - shoulder)}

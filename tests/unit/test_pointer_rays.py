@@ -11,6 +11,7 @@ from services.pointer.rays import (
     FULL_BEND_DEG,
     HAND_PER_FOREARM,
     RAY_MODELS,
+    SIGHT_EYE_WEIGHT,
     Ray,
     blend_weight,
     elbow_bend_deg,
@@ -44,6 +45,7 @@ def test_every_model_is_known_and_the_setting_names_them_all() -> None:
         "blend",
         "shoulder_fingertip",
         "eye_fingertip",
+        "sight_fingertip",
     }
     with pytest.raises(ValueError, match="unknown ray model"):
         make_ray("nose_toe", arm(0.0))
@@ -111,3 +113,14 @@ def test_the_fingertip_carries_the_forearm_on_by_a_hand_length() -> None:
     j["eye"] = SHOULDER + np.array([0.0, -0.3, 0.1])
     eye_ray = make_ray("eye_fingertip", j)
     assert isinstance(eye_ray, Ray) and eye_ray.through == pytest.approx(tip)
+
+
+def test_the_sight_ray_starts_between_shoulder_and_eyes_and_runs_through_the_fingertip() -> None:
+    j = arm(10.0)
+    assert make_ray("sight_fingertip", j) == ["eyes", "fingertip"]
+    eyes = SHOULDER + np.array([0.05, -0.1, 0.25])
+    tip = SHOULDER + np.array([0.7, 0.1, -0.2])
+    ray = make_ray("sight_fingertip", {**j, "eyes": eyes, "fingertip": tip})
+    assert isinstance(ray, Ray)
+    assert ray.origin == pytest.approx(SHOULDER + SIGHT_EYE_WEIGHT * (eyes - SHOULDER))
+    assert ray.through == pytest.approx(tip)

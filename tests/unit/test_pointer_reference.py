@@ -17,8 +17,15 @@ from services.pointer.reference import (
 )
 from services.pointer.service import Pointer
 from services.workspace.model import WorkspaceModel
-from settings import SettingsError, load_settings
-from tests.helpers.pointer_scene import CORNERS, INTR, decoded_frame, depth_with, person_at
+from settings import SettingsError
+from tests.helpers.pointer_scene import (
+    CORNERS,
+    INTR,
+    decoded_frame,
+    depth_with,
+    person_at,
+    scene_settings,
+)
 
 
 def _tilt(points: np.ndarray) -> np.ndarray:
@@ -117,7 +124,7 @@ def test_reference_needs_four_corners() -> None:
 
 
 def test_pointer_runs_every_mode_on_the_same_frame() -> None:
-    settings = load_settings(overrides=['pointer.modes=["deixis", "reference"]'])
+    settings = scene_settings(['pointer.modes=["deixis", "reference"]'])
     pointer = Pointer(settings, WorkspaceModel.from_corners("cam0", TILTED))
     shoulder = np.array([0.0, -0.2, 0.6])
     target = _tilt(np.array([0.1, 0.1, 1.2]))
@@ -158,17 +165,17 @@ def test_pointer_runs_every_mode_on_the_same_frame() -> None:
 
 def test_pointer_modes_are_checked() -> None:
     with pytest.raises(SettingsError, match=r"pointer\.modes"):
-        load_settings(overrides=['pointer.modes=["deixis", "deixis"]'])
+        scene_settings(['pointer.modes=["deixis", "deixis"]'])
     with pytest.raises(SettingsError):
-        load_settings(overrides=['pointer.modes=["magic"]'])
+        scene_settings(['pointer.modes=["magic"]'])
     with pytest.raises(SettingsError):
-        load_settings(overrides=["pointer.modes=[]"])
+        scene_settings(["pointer.modes=[]"])
 
 
 def test_pointer_takes_the_blazepose_layout_and_publishes_index_and_eye() -> None:
     """Both modes run on a blazepose33 person as on a coco17 one (shoulder->wrist); deixis mode
     carries the hand's index knuckle and eye in its PointedPoint, reference mode does not."""
-    settings = load_settings(overrides=['pointer.modes=["deixis", "reference"]'])
+    settings = scene_settings(['pointer.modes=["deixis", "reference"]'])
     pointer = Pointer(settings, WorkspaceModel.from_corners("cam0", TILTED))
     shoulder = np.array([0.0, -0.2, 0.6])
     target = _tilt(np.array([0.1, 0.1, 1.2]))

@@ -33,11 +33,23 @@ from tests.helpers.pointer_scene import (
     depth_with,
     people_of,
     person_at,
+    scene_settings,
 )
 
 BEHIND = {"shoulder": 0.04, "elbow": 0.035, "wrist": 0.025}
 NOISE = NoiseModel(
-    {"shoulder": 5.1, "elbow": 5.5, "wrist": 3.2, "index": 3.2, "eye": 3.2}, 0.08, 0.055, 0.01
+    {
+        "shoulder": 5.1,
+        "elbow": 5.5,
+        "wrist": 3.2,
+        "index": 3.2,
+        "eye": 3.2,
+        "eyes": 2.3,
+        "fingertip": 2.0,
+    },
+    0.08,
+    0.055,
+    0.01,
 )
 # A right arm pointing down-forward at the table 1.2 m from the camera, elbow bent ~15 deg.
 ARM = {
@@ -46,6 +58,8 @@ ARM = {
     "wrist": np.array([0.1, -0.02, 0.9]),
     "index": np.array([0.11, 0.0, 0.94]),
     "eye": np.array([0.0, -0.3, 0.52]),
+    "eyes": np.array([-0.03, -0.3, 0.52]),
+    "fingertip": np.array([0.127, 0.07, 1.008]),
 }
 
 
@@ -221,8 +235,8 @@ def test_bad_uncertainty_settings_say_what_to_fix() -> None:
         ("pointer.uncertainty.sigma=1", "pointer.uncertainty.sigma"),
     ):
         with pytest.raises(SettingsError, match=where.replace(".", r"\.")):
-            load_settings(overrides=[bad])
-    s = load_settings(overrides=["pointer.uncertainty.bias_sigma_m=0.02", 'pointer.ray="blend"'])
+            scene_settings([bad])
+    s = scene_settings(["pointer.uncertainty.bias_sigma_m=0.02", 'pointer.ray="blend"'])
     assert s.pointer.uncertainty.bias_sigma_m == 0.02 and s.pointer.ray == "blend"
     assert load_settings().pointer.ray == "shoulder_wrist"
 
@@ -246,7 +260,7 @@ def test_pointed_points_carry_their_ray_and_covariance() -> None:
     tilted[:, 2] += 0.2 * CORNERS[:, 1]
     ws = WorkspaceModel.from_corners("cam0", tilted)
     pointer = Pointer(settings, ws)
-    joints = {f"right_{j}": p for j, p in ARM.items() if j != "index" and j != "eye"}
+    joints = {f"right_{j}": p for j, p in ARM.items() if j in ("shoulder", "elbow", "wrist")}
     depth, person = depth_with(joints), person_at(joints)
     out = []
     for seq in range(6):
@@ -282,11 +296,11 @@ def test_a_degenerate_covariance_leaves_the_point_without_one_and_the_pointer_al
     import services.pointer.service as pointer_service
 
     monkeypatch.setattr(pointer_service, "total_covariance", lambda *_: bad)
-    settings = load_settings(overrides=['pointer.modes=["deixis"]'])
+    settings = scene_settings(['pointer.modes=["deixis"]'])
     tilted = CORNERS.copy()
     tilted[:, 2] += 0.2 * CORNERS[:, 1]
     pointer = Pointer(settings, WorkspaceModel.from_corners("cam0", tilted))
-    joints = {f"right_{j}": p for j, p in ARM.items() if j != "index" and j != "eye"}
+    joints = {f"right_{j}": p for j, p in ARM.items() if j in ("shoulder", "elbow", "wrist")}
     depth, person = depth_with(joints), person_at(joints)
     out = []
     for seq in range(6):

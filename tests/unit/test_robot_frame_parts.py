@@ -34,7 +34,6 @@ from services.workspace.robot_frame import (
     load_robot_frame,
     save_robot_frame,
 )
-from settings import load_settings
 from settings.board import BoardConfig
 from settings.sim import RobotConfig, SimConfig
 from tests.helpers.pointer_scene import (
@@ -43,6 +42,7 @@ from tests.helpers.pointer_scene import (
     depth_with,
     people_of,
     person_at,
+    scene_settings,
 )
 
 HEADER = ",".join(CSV_HEADER)
@@ -223,14 +223,14 @@ def test_messages_refuse_wrong_frames_and_non_unit_quaternions() -> None:
 
 
 def test_the_robot_settings_have_their_defaults() -> None:
-    s = load_settings()
+    s = scene_settings()
     assert s.robot.file is None and s.calibrate.robot.max_residual_m == 0.005
     assert s.calibrate.robot.markers == ["100", "101", "102", "103"]
 
 
 def test_the_pointer_adds_robot_frame_points_once_it_has_a_frame() -> None:
-    settings = load_settings(
-        overrides=[*(f"pointer.joint_depth_m.{j}=0" for j in ("shoulder", "elbow", "wrist"))]
+    settings = scene_settings(
+        [*(f"pointer.joint_depth_m.{j}=0" for j in ("shoulder", "elbow", "wrist"))]
     )
     pointer = Pointer(settings, WorkspaceModel.from_corners("cam0", CORNERS))
     joints = {f"right_{j}": p for j, p in ARM.items()}
