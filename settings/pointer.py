@@ -179,11 +179,12 @@ class UncertaintySettings(Section):
         description="how uncertain the push back of each joint centre (joint_depth_m) is: "
         "anthropometry varies by about a centimetre between people and clothes",
     )
-    # From the tuning sweep (seed 101, BlazePose, the default ray through the seen surface): a
-    # median per-scenario mean radial error of 5.84 cm on the dominant hand; for a 2D Gaussian the
-    # mean radius is sigma * sqrt(pi / 2), so sigma = 4.7 cm.
+    # From the tuning sweep (seed 101, 12 scenarios, BlazePose, the default ray sight_fingertip):
+    # a median per-scenario mean radial error of 2.61 cm on the dominant hand; for a 2D Gaussian
+    # the mean radius is sigma * sqrt(pi / 2), so sigma = 2.1 cm. (shoulder_wrist through the
+    # seen surface: 5.84 cm there, sigma 4.7 cm; set it with that ray.)
     bias_sigma_m: float = Field(
-        default=0.047,
+        default=0.021,
         ge=0,
         le=1,
         description="the pointing model's systematic error (isotropic sigma, m, on the table): "
@@ -211,11 +212,11 @@ class PointerSettings(Section):
     depth_window: int = Field(default=5, ge=1, le=31, description="odd window for median depth")
     joint_depth_m: JointDepth = Field(default_factory=JointDepth)
     ray: RayModel = Field(
-        default="shoulder_wrist",
+        default="sight_fingertip",
         description="deixis mode's pointing ray (services/pointer/rays.py): shoulder_wrist, "
         "elbow_wrist, shoulder_index, eye_index, blend, shoulder_fingertip, eye_fingertip, "
-        "sight_fingertip (from between shoulder and eyes through the fingertip the depth image "
-        "shows); a "
+        "sight_fingertip (the default: from between shoulder and eyes through the fingertip the "
+        "depth image shows); a "
         "hand without the ray's joints has no point (no other ray stands in)",
     )
     uncertainty: UncertaintySettings = Field(default_factory=UncertaintySettings)

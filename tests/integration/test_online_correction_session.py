@@ -5,7 +5,9 @@ The session is `deixis evaluate accuracy --online-correction`: after each target
 evaluator confirms the deixis window's mean with the target's truth, as a robot's grasp would.
 The default simulated operator has little systematic miss left to learn, so this one points
 with a bent elbow (`sim.operator.elbow_bend_deg=35`, the top of the sweep's plausible range):
-the shoulder->wrist ray then misses by centimetres the same way every time. Short, quick
+the shoulder->wrist ray then misses by centimetres the same way every time. The session casts
+that ray (`pointer.ray=shoulder_wrist`): the default sighting ray through the fingertip misses
+by about 1.3 cm here, too little systematic error for 20 confirmations to halve. Short, quick
 gestures (faster raise, settle and lower, few points) keep the 20 picks to 39 s of script.
 """
 
@@ -20,6 +22,8 @@ from tests.helpers.processes import last_json_line, run_deixis
 pytestmark = pytest.mark.integration
 
 QUICK = (
+    'pointer.ray="shoulder_wrist"',
+    "pointer.uncertainty.bias_sigma_m=0.047",
     "sim.operator.elbow_bend_deg=35",
     "sim.operator.raise_s=0.5",
     "sim.operator.settle_s=0.3",

@@ -238,7 +238,7 @@ def test_bad_uncertainty_settings_say_what_to_fix() -> None:
             scene_settings([bad])
     s = scene_settings(["pointer.uncertainty.bias_sigma_m=0.02", 'pointer.ray="blend"'])
     assert s.pointer.uncertainty.bias_sigma_m == 0.02 and s.pointer.ray == "blend"
-    assert load_settings().pointer.ray == "shoulder_wrist"
+    assert load_settings().pointer.ray == "sight_fingertip"
 
 
 def _people(person: Person2D, seq: int) -> People2D:
