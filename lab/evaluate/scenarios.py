@@ -16,6 +16,12 @@ reference's depth bias. The sweep draws N operators and cameras instead, each fr
 - the camera, a RealSense D415 on a frame at the near edge: position x = board centre +-0.35 m,
   y -0.75..-0.30 m, z 1.20-1.80 m above the table; look-at x 0.25-0.55, y 0.45-0.75,
   z 0.15-0.40 m (the default looks at (0.40, 0.60, 0.28)); no roll; intrinsics as the cell's;
+- `eye_weight` 0.10-0.50: where the operator's aim line starts, from the shoulder (0) to the
+  sighting eye (1). The sim's default operator aims at 0.28; people differ (a quick gesture sits
+  nearer the shoulder, a sighted one nearer the eye), and a ray whose origin is fitted to one value
+  must show what it loses at the others. It is drawn from its own stream,
+  `default_rng([seed, i, EYE_WEIGHT_STREAM])`, once per scenario, so the other draws do not shift
+  (a try the view check judged differently with the new aim would be the only change);
 - `sim.seed`: each scenario its own session noise.
 
 A draw is kept when the simulated camera (the sim's own projection and operator model) sees the
@@ -63,6 +69,9 @@ CAMERA_Z_M: Vec2 = (1.20, 1.80)
 LOOK_AT_X_M: Vec2 = (0.25, 0.55)
 LOOK_AT_Y_M: Vec2 = (0.45, 0.75)
 LOOK_AT_Z_M: Vec2 = (0.15, 0.40)
+EYE_WEIGHT: Vec2 = (0.10, 0.50)
+#: The third entropy word of the eye weight's own random stream (see the module docstring).
+EYE_WEIGHT_STREAM = 1
 #: D415 depth: usable from about 0.5 m; its error grows with z^2, about 2 % at 2 m.
 DEPTH_RANGE_M: Vec2 = (0.5, 3.0)
 #: Pixels inside the 640x480 image edge that every checked point must keep.
@@ -95,6 +104,7 @@ class Scenario:
     camera_position: Vec3
     camera_look_at: Vec3
     sim_seed: int
+    eye_weight: float = 0.28
     tries: int = 1
 
     def parameters(self) -> dict[str, Any]:
@@ -115,6 +125,7 @@ class Scenario:
             override(op + "facing_deg", self.facing_deg),
             override(op + "handedness", self.handedness),
             override(op + "dominant_eye", self.dominant_eye),
+            override(op + "eye_weight", self.eye_weight),
             override("sim.camera.position", list(self.camera_position)),
             override("sim.camera.look_at", list(self.camera_look_at)),
         ]
@@ -124,8 +135,8 @@ class Scenario:
         cx, cy, cz = self.camera_position
         return (
             f"{self.handedness}-handed, {self.dominant_eye} eye, {self.height_m:.2f} m, "
-            f"elbow {self.elbow_bend_deg:.0f} deg, lean {self.lean_deg:.0f} deg, facing "
-            f"{self.facing_deg:+.0f} deg at ({self.standing_position[0]:.2f}, "
+            f"elbow {self.elbow_bend_deg:.0f} deg, lean {self.lean_deg:.0f} deg, aim eye "
+            f"weight {self.eye_weight:.2f}, facing {self.facing_deg:+.0f} deg at ({self.standing_position[0]:.2f}, "
             f"{self.standing_position[1]:.2f}); camera at ({cx:.2f}, {cy:.2f}, {cz:.2f})"
         )
 
@@ -140,6 +151,7 @@ class Scenario:
                 "facing_deg": self.facing_deg,
                 "handedness": self.handedness,
                 "dominant_eye": self.dominant_eye,
+                "eye_weight": self.eye_weight,
             }
         )
         camera = CameraConfig.model_validate(
@@ -161,6 +173,7 @@ PARAMETER_COLUMNS: tuple[str, ...] = (
     "height m",
     "elbow deg",
     "lean deg",
+    "aim eye w",
     "facing deg",
     "stance",
     "camera",
@@ -176,6 +189,7 @@ def parameter_cells(p: Mapping[str, Any]) -> list[object]:
         f"{p['height_m']:.2f}",
         f"{p['elbow_bend_deg']:.0f}",
         f"{p['lean_deg']:.0f}",
+        f"{p['eye_weight']:.2f}",
         f"{p['facing_deg']:+.0f}",
         "({:.2f}, {:.2f})".format(*p["standing_position"]),
         "({:.2f}, {:.2f}, {:.2f})".format(*p["camera_position"]),
@@ -186,7 +200,9 @@ def _u(rng: np.random.Generator, lo_hi: Vec2, digits: int) -> float:
     return round(float(rng.uniform(*lo_hi)), digits)
 
 
-def _draw_one(rng: np.random.Generator, index: int, board_centre_x: float, tries: int) -> Scenario:
+def _draw_one(
+    rng: np.random.Generator, index: int, board_centre_x: float, tries: int, eye_weight: float
+) -> Scenario:
     c = board_centre_x
     handedness: Hand = "left" if rng.random() < LEFT_HANDED_P else "right"
     other: Hand = "right" if handedness == "left" else "left"
@@ -214,6 +230,7 @@ def _draw_one(rng: np.random.Generator, index: int, board_centre_x: float, tries
             _u(rng, LOOK_AT_Z_M, 3),
         ),
         sim_seed=int(rng.integers(0, 2**31 - 1)),
+        eye_weight=eye_weight,
         tries=tries,
     )
 
@@ -288,10 +305,11 @@ def draw_scenario(seed: int, index: int, base: SimConfig | None = None) -> Scena
     """Scenario `index` of sweep `seed`, redrawn until the camera sees the board and operator."""
     base = base if base is not None else SimConfig()
     rng = np.random.default_rng([seed, index])
+    eye_weight = _u(np.random.default_rng([seed, index, EYE_WEIGHT_STREAM]), EYE_WEIGHT, 3)
     checked = protocol_config(base)
     last: list[str] = []
     for tries in range(1, MAX_TRIES + 1):
-        scenario = _draw_one(rng, index, base.board.width_m / 2.0, tries)
+        scenario = _draw_one(rng, index, base.board.width_m / 2.0, tries, eye_weight)
         last = view_problems(scenario.apply(checked))
         if not last:
             return scenario

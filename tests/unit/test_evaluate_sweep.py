@@ -71,12 +71,14 @@ def test_drawn_values_lie_in_the_documented_ranges(drawn: list[Scenario]) -> Non
         assert within(s.camera_look_at[0], sc.LOOK_AT_X_M)
         assert within(s.camera_look_at[1], sc.LOOK_AT_Y_M)
         assert within(s.camera_look_at[2], sc.LOOK_AT_Z_M)
+        assert within(s.eye_weight, sc.EYE_WEIGHT)
         assert 1 <= s.tries <= sc.MAX_TRIES
     # The ranges are used, not one corner of them: both hands, both eye sides, spread heights.
     assert {s.handedness for s in many} == {"left", "right"}
     assert any(s.dominant_eye != s.handedness for s in many)
     assert np.ptp([s.height_m for s in many]) > 0.2
     assert np.ptp([s.elbow_bend_deg for s in many]) > 15
+    assert np.ptp([s.eye_weight for s in many]) > 0.2
 
 
 def test_the_default_cell_passes_the_view_check() -> None:
@@ -123,11 +125,12 @@ def test_overrides_load_as_the_scenario(drawn: list[Scenario]) -> None:
     assert loaded.camera.position == s.camera_position
     assert loaded.camera.look_at == s.camera_look_at
     op = loaded.operator
-    assert (op.height_m, op.elbow_bend_deg, op.lean_deg, op.facing_deg) == (
+    assert (op.height_m, op.elbow_bend_deg, op.lean_deg, op.facing_deg, op.eye_weight) == (
         s.height_m,
         s.elbow_bend_deg,
         s.lean_deg,
         s.facing_deg,
+        s.eye_weight,
     )
     assert op.standing_position == s.standing_position
     assert (op.handedness, op.resolved_dominant_eye()) == (s.handedness, s.dominant_eye)
