@@ -162,7 +162,8 @@ def role_rays(
     """`{samples, raw, <ray>: {with_points, samples, mean/median/p95_error_m}}` for one hand.
 
     `with_points`: samples that had the ray's two points; `samples`: those whose ray hit the
-    plane forward of its origin (the ones scored). `shoulder_wrist` adds `max_from_raw_m`.
+    plane forward of its origin (the ones scored); `max_from_raw_m`: the largest gap to the
+    published raw point, about 0 for the ray the run cast, which checks the recomputation.
     """
     kept = [s for s in samples if s.rays is not None and s.rays.raw_point is not None]
     points = [s.rays for s in kept if s.rays is not None]
@@ -178,15 +179,16 @@ def role_rays(
             float(np.linalg.norm(h - kept[i].truth_camera)) for i, h in zip(idx, hits, strict=True)
         ]
         with_points = sum(1 for p in points if ray_of(name, p, joint_depth_m) is not None)
-        entry: dict[str, Any] = {"with_points": with_points, **_stats(errors)}
-        if name == "shoulder_wrist":
-            gaps = [
-                float(np.linalg.norm(h - rp))
-                for i, h in zip(idx, hits, strict=True)
-                if (rp := points[i].raw_point) is not None
-            ]
-            entry["max_from_raw_m"] = max(gaps) if gaps else None
-        out[name] = entry
+        gaps = [
+            float(np.linalg.norm(h - rp))
+            for i, h in zip(idx, hits, strict=True)
+            if (rp := points[i].raw_point) is not None
+        ]
+        out[name] = {
+            "with_points": with_points,
+            **_stats(errors),
+            "max_from_raw_m": max(gaps) if gaps else None,
+        }
     return out
 
 

@@ -123,7 +123,9 @@ def test_every_ray_lands_where_it_was_built_to() -> None:
             assert r["mean_error_m"] == pytest.approx(1.5 * factor * miss), name
             assert r["median_error_m"] == pytest.approx(1.5 * factor * miss), name
             assert r["p95_error_m"] == pytest.approx(2.0 * factor * miss), name
+        # the raw points were cast along shoulder->wrist: that ray meets them, another does not
         assert st["shoulder_wrist"]["max_from_raw_m"] == pytest.approx(0.0, abs=1e-9)
+        assert st["eye_wrist"]["max_from_raw_m"] > 0.01 * factor
         # blend's ray leaves the wrist between the two arm lines: its hit lies between theirs
         assert st["blend"]["samples"] == 8
         worst = max(st["shoulder_wrist"]["mean_error_m"], st["elbow_wrist"]["mean_error_m"])
