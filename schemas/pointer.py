@@ -72,13 +72,15 @@ class PointedPoint(Message):
         default=None, description="eye on this hand's side, when the pose layout has it"
     )
     eyes: Point3 | None = Field(
-        default=None, description="midpoint of both eyes, when the pose layout has them"
+        default=None,
+        description="midpoint of both eyes, when the pose layout has them and `ray` runs "
+        "through them (or pointer.measure_every_ray is set)",
     )
     fingertip: Point3 | None = Field(
         default=None,
         description="the pointing fingertip found in the depth image beyond the wrist "
-        "(services/pointer/fingertip.py), when the layout has the elbow and wrist and the depth "
-        "image shows a finger",
+        "(services/pointer/fingertip.py), when the layout has the elbow and wrist, the depth "
+        "image shows a finger, and `ray` runs through it (or pointer.measure_every_ray is set)",
     )
     ray: RayModel = Field(
         default="shoulder_wrist", description="the ray `point` was cast along (pointer.ray)"

@@ -219,6 +219,13 @@ class PointerSettings(Section):
         "depth image shows); a "
         "hand without the ray's joints has no point (no other ray stands in)",
     )
+    measure_every_ray: bool = Field(
+        default=False,
+        description="deixis mode: find the eyes' midpoint and the fingertip on every frame even "
+        "when `ray` does not run through them, and publish them, so `deixis evaluate accuracy` "
+        "can score every ray on the same frames (it sets this); the fingertip search costs a few "
+        "milliseconds a frame",
+    )
     uncertainty: UncertaintySettings = Field(default_factory=UncertaintySettings)
     filter: Literal["moving_average", "one_euro", "none"] = "moving_average"
     window: int = Field(default=5, ge=1, description="moving-average length, as the reference")

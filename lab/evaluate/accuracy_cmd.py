@@ -338,6 +338,8 @@ async def _run(opts: Options, args: argparse.Namespace, settings: Settings) -> O
     else:
         gestures = plan(opts.targets, opts.roles, opts.dominant)
         protocol = []  # live: the cell file's camera and scene as they are
+    # Every ray is scored on the same frames (lab/evaluate/rays.py), whichever one deixis casts.
+    protocol.append(override("pointer.measure_every_ray", True))
     cell = EvalCell(args.cell, args.overrides, protocol, camera=False, log_level=args.log_level)
     samples: dict[SampleKey, list[Sample]] = {}
     interrupted = False

@@ -53,7 +53,8 @@ class HandHit:
     elbow/index_knuckle/eye (`{hand}_elbow`, `{hand}_index`, `{hand}_eye`) too when the person
     has them, `eyes` (both eyes' midpoint) when the person has both, and `fingertip` when the
     depth image shows one beyond the wrist (services/pointer/fingertip.py), whatever the ray,
-    so that other rays can be compared on the same frames. `ray` is the model the point was cast along; `observed` holds what each joint
+    so that other rays can be compared on the same frames (`eyes` and `fingertip` only when
+    the ray needs them or every ray is measured, see `locate_hands`). `ray` is the model the point was cast along; `observed` holds what each joint
     that deprojected was made from ("shoulder", "elbow", "wrist", "index", "eye")."""
 
     hand: str
@@ -114,6 +115,7 @@ def locate_hands(
     joint_depth_m: Mapping[str, float] | None = None,
     ray: str = "shoulder_wrist",
     max_below_m: float | None = None,
+    measure_every_ray: bool = False,
 ) -> dict[str, HandHit]:
     """The `ray` model (services/pointer/rays.py) of each hand against the table plane, inside
     the workspace polygon; every joint of the layout is deprojected and carried as data.
@@ -127,6 +129,10 @@ def locate_hands(
     points sit closer to the camera than the joints the person aims with, and by more at the
     thick shoulder than at the wrist: that tilts the ray. Each point is pushed back along its
     viewing ray.
+
+    The eyes' midpoint and the fingertip are measured only when `ray` runs through them, or
+    with `measure_every_ray`, so that other rays can be scored on the same frames: the
+    fingertip search costs milliseconds a frame that a ray without it need not pay.
     """
     joints = ("shoulder", "wrist", *EXTRA_JOINTS)
     names = [f"{h}_{j}" for h in hands for j in joints]
@@ -139,7 +145,9 @@ def locate_hands(
         points = behind_surface(points, behind)
     out: dict[str, HandHit] = {}
     need = NEEDS.get(ray, ())
-    eyes = _eyes(person, intr, depth, depth_scale, min_score, window)
+    want_eyes = measure_every_ray or "eyes" in need
+    want_tip = measure_every_ray or "fingertip" in need
+    eyes = _eyes(person, intr, depth, depth_scale, min_score, window) if want_eyes else None
     for k, hand in enumerate(hands):
         at = {j: len(joints) * k + i for i, j in enumerate(joints)}
         got = {j: (points[i] if valid[i] else None) for j, i in at.items()}
@@ -152,7 +160,7 @@ def locate_hands(
         if eyes is not None:
             observed["eyes"] = eyes[1]
         tip = None
-        if valid[at["wrist"]] and valid[at["elbow"]]:
+        if want_tip and valid[at["wrist"]] and valid[at["elbow"]]:
             wrist, elbow = surface[at["wrist"]], surface[at["elbow"]]
             fore = wrist - elbow
             hand_length = HAND_PER_FOREARM * float(np.clip(np.linalg.norm(fore), *FOREARM_RANGE_M))

@@ -152,6 +152,7 @@ class Pointer:
             self.p.joint_depth_m.as_map(),
             self.p.ray,
             self.p.max_wrist_below_plane_m,
+            self.p.measure_every_ray,
         )
 
     def _covariance(

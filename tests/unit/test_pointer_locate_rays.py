@@ -49,6 +49,7 @@ def locate(
     depth: np.ndarray | None = None,
     ws: WorkspaceModel | None = None,
     max_below_m: float | None = None,
+    measure_every_ray: bool = False,
 ) -> HandHit:
     named = {f"right_{j}": p for j, p in joints.items()}
     if "eye" in joints:
@@ -71,6 +72,7 @@ def locate(
         None,
         ray,
         max_below_m,
+        measure_every_ray,
     )["right"]
 
 
@@ -135,6 +137,20 @@ def test_the_sight_ray_needs_both_eyes_and_a_finger_in_the_depth_image() -> None
     found = locate(BENT, "sight_fingertip")
     assert found.fingertip is not None and found.eyes is not None
     assert np.linalg.norm(found.fingertip - POINTS["fingertip"]) < 0.01
+
+
+def test_the_eyes_and_fingertip_are_measured_for_other_rays_only_when_asked() -> None:
+    # A ray that does not run through them skips the fingertip search (the hot path) ...
+    plain = locate(BENT, "shoulder_wrist")
+    assert plain.reason == "ok" and plain.fingertip is None and plain.eyes is None
+    assert "fingertip" not in plain.observed and "eyes" not in plain.observed
+    # ... unless every ray is to be scored on the same frames: then the same point, and both.
+    every = locate(BENT, "shoulder_wrist", measure_every_ray=True)
+    assert every.point is not None and plain.point is not None
+    assert np.allclose(every.point, plain.point)
+    assert every.fingertip is not None and every.eyes is not None
+    assert np.linalg.norm(every.fingertip - POINTS["fingertip"]) < 0.01
+    assert np.allclose(every.eyes, (BENT["eye"] + LEFT_EYE) / 2, atol=0.01)
 
 
 @pytest.mark.parametrize("model", RAY_MODELS)
