@@ -18,7 +18,6 @@ from schemas.codec import decode, encode
 from schemas.status import ServiceStatus
 from schemas.workspace import Workspace
 from services.calibrate.aruco import ArucoCalibration
-from services.geometry import Intrinsics
 from services.sim import SimConfig, SimulatedCell
 from services.sim.scene import board_corners_camera
 from services.workspace.file import save_workspace
@@ -131,8 +130,7 @@ def test_a_bad_file_with_nothing_to_fall_back_on_stops_the_pointer_with_the_reas
 def test_after_calibration_up_reports_workplane_errors_that_agree(net: Net, tmp_path: Path) -> None:
     cfg = SimConfig()
     cell = SimulatedCell(cfg, 640, 480, 30.0)
-    i = cell.intrinsics
-    intr = Intrinsics(i.width, i.height, i.fx, i.fy, i.ppx, i.ppy)
+    intr = cell.intrinsics.geometry()
     cal = ArucoCalibration(cfg.board, 20)
     for seq in range(60):
         frame = cell.render(seq)

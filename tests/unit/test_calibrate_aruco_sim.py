@@ -18,8 +18,7 @@ CUT_OFF_POSE = {"seed": 3, "camera": {"position": (0.3, -0.55, 1.5)}}
 
 
 def _intr(cell: SimulatedCell) -> Intrinsics:
-    i = cell.intrinsics
-    return Intrinsics(i.width, i.height, i.fx, i.fy, i.ppx, i.ppy)
+    return cell.intrinsics.geometry()
 
 
 def _calibrate(

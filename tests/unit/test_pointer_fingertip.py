@@ -96,17 +96,7 @@ def test_the_rendered_fingertip_is_found_from_the_true_wrist_and_elbow() -> None
     cell = SimulatedCell(s.sim, cam.width, cam.height, cam.fps)
     normal, d = cell.plane
     plane = Plane(normal, d)
-    ci = cell.intrinsics
-    intr = Intrinsics(
-        width=cam.width,
-        height=cam.height,
-        fx=ci.fx,
-        fy=ci.fy,
-        ppx=ci.ppx,
-        ppy=ci.ppy,
-        model=ci.model,  # type: ignore[arg-type]
-        coeffs=tuple(ci.coeffs),
-    )
+    intr = cell.intrinsics.geometry()
     errors = []
     for seq in range(0, 30 * 60, 13):
         if cell.pose_at(cell.time_of(seq)).phase != "holding":

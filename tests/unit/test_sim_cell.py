@@ -10,6 +10,7 @@ import pytest
 from numpy.typing import NDArray
 
 from schemas.pose import COCO17
+from services.geometry import DistortionModel
 from services.sim import SimConfig, SimulatedCell
 from services.sim.scene import (
     marker_centres_workplane,
@@ -17,7 +18,7 @@ from services.sim.scene import (
     project,
     transform,
 )
-from settings.sim import BystanderConfig
+from settings.sim import BystanderConfig, CameraConfig
 
 UPPER_BODY = ("nose", "left_shoulder", "right_shoulder", "left_wrist", "right_wrist")
 
@@ -58,6 +59,23 @@ def test_frame_shapes_and_types(cell: SimulatedCell) -> None:
     assert cell.depth_scale == 0.001
     i = cell.intrinsics
     assert (i.width, i.height, i.model, len(i.coeffs)) == (640, 480, "none", 5)
+
+
+def test_the_sims_intrinsics_as_the_geometrys_keep_every_field_and_the_distortion() -> None:
+    camera = CameraConfig(
+        distortion_model="modified_brown_conrady", distortion_coeffs=(0.1, -0.05, 0.001, 0.002, 0.0)
+    )
+    i = SimulatedCell(SimConfig(camera=camera), 848, 480).intrinsics
+    g = i.geometry()
+    assert (g.width, g.height, g.fx, g.fy, g.ppx, g.ppy) == (
+        i.width,
+        i.height,
+        i.fx,
+        i.fy,
+        i.ppx,
+        i.ppy,
+    )
+    assert g.model is DistortionModel.MODIFIED_BROWN_CONRADY and g.coeffs == i.coeffs
 
 
 def test_same_seed_same_frames_other_seed_differs(cell: SimulatedCell) -> None:

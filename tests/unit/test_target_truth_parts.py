@@ -26,8 +26,7 @@ STEP = 7
 
 
 def _intr(cell: SimulatedCell) -> Intrinsics:
-    i = cell.intrinsics
-    return Intrinsics(i.width, i.height, i.fx, i.fy, i.ppx, i.ppy)
+    return cell.intrinsics.geometry()
 
 
 def _sample(
