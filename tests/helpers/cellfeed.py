@@ -106,6 +106,11 @@ class FakeCell:
             t.cancel()
         await asyncio.gather(*self._tasks, return_exceptions=True)
 
+    def can_be_heard(self) -> bool:
+        """Whether a transcript subscriber has matched this feed's publisher: a `say` before
+        that is lost, as on any fresh Zenoh publisher."""
+        return self._speech_pub.has_subscribers()
+
     def say(self, text: str, **kw: object) -> None:
         fields: dict[str, object] = {"text": text, "source": "test", "stamp": time.time()}
         fields.update(kw)

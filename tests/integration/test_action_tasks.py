@@ -232,6 +232,10 @@ def test_spoken_group_starts_a_gesture_pick_within_the_group(cell: Cell) -> None
         # The big bolt is nearer the pointing than either small bolt, but a small bolt was asked.
         feed.aim = (0.29, 0.31)
         commands = len(feed.record.commands)
+        # The first thing this test does is speak: wait for the new feed's transcript publisher
+        # to match, and for points at the new aim to flow, as the other spoken tests do.
+        assert await until(feed.can_be_heard, 10)
+        await asyncio.sleep(0.5)
         feed.say("Pick the small bolt.")
         assert await until(lambda: len(feed.record.commands) > commands, 15)
         cmd = feed.record.commands[-1]
