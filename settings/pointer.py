@@ -111,7 +111,20 @@ class OnlineCorrectionSettings(Section):
         default=0.10, gt=0.0, description="largest shift the local term may add"
     )
     reset_on_new_operator: bool = Field(
-        default=True, description="forget when the chosen operator's track id changes"
+        default=True,
+        description="forget when a new person becomes the operator (a new track that is not "
+        "the operator found again, see same_operator_m and same_operator_gap_s)",
+    )
+    same_operator_m: float = Field(
+        default=0.4,
+        ge=0.0,
+        description="a new pose track within this distance (shoulders' centre, m) of where the "
+        "operator was last seen is the operator found again, not a new person",
+    )
+    same_operator_gap_s: float = Field(
+        default=5.0,
+        ge=0.0,
+        description="... if it appears within this many seconds of the operator's last sighting",
     )
 
     @field_validator("sources")

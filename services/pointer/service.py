@@ -22,7 +22,7 @@ from services.pointer.annotate import draw_projection
 from services.pointer.correction import CorrectionError, PointingCorrection, load_correction
 from services.pointer.locate import HandHit, locate_hands
 from services.pointer.online import OnlineCorrection, OnlineParams
-from services.pointer.operator import OperatorSelector
+from services.pointer.operator import OperatorContinuity, OperatorSelector, shoulders_centre
 from services.pointer.reference import ReferenceWorkspace, locate_hands_reference
 from services.pointer.smoothing import MovingAverage, OneEuro, Passthrough, PointFilter
 from services.pointer.uncertainty import NoiseModel, hit_covariance, total_covariance
@@ -94,6 +94,12 @@ class Pointer:
                 self.p.correction_file,
             )
         self.online = _online(self.p)
+        oc = self.p.online_correction
+        self.continuity = (
+            OperatorContinuity(oc.same_operator_m, oc.same_operator_gap_s)
+            if oc.reset_on_new_operator
+            else None
+        )
         #: The robot base in the workplane, once known: points then carry `point_robot` too.
         self.robot_frame: RobotFrameModel | None = None
         self.set_workspace(workspace)
@@ -230,7 +236,7 @@ class Pointer:
             return "wrong_hand", f"confirmation for the {c.hand} hand, not in pointer.hands"
         if c.source not in oc.sources:
             return "source_off", f"source {c.source!r} not in pointer.online_correction.sources"
-        if c.track_id is not None and self.online.operator not in (None, c.track_id):
+        if c.track_id is not None and self.online.operator not in (None, self._identity(c)):
             return "other_operator", (
                 f"confirmation for track {c.track_id}, the operator is {self.online.operator}"
             )
@@ -258,6 +264,12 @@ class Pointer:
         )
         return None
 
+    def _identity(self, c: PointingConfirmation) -> int | None:
+        """The operator a confirmation's track belongs to (one person over re-found tracks)."""
+        if c.track_id is None or self.continuity is None:
+            return c.track_id
+        return self.continuity.identity_of(c.track_id)
+
     def reset_online(self, r: PointingReset) -> tuple[str, str] | None:
         if self.online is None:
             return "online_correction_off", "pointer.online_correction.enabled is false"
@@ -275,13 +287,18 @@ class Pointer:
         person = self.selector.choose(
             people.people, decoded.depth, frame.info.depth_scale, self.p.min_keypoint_score
         )
-        if (
-            self.online is not None
-            and person is not None
-            and self.p.online_correction.reset_on_new_operator
-            and self.online.observe_operator(person.track_id)
-        ):
-            log.info("pointer: new operator (track %s): online correction reset", person.track_id)
+        if self.online is not None and person is not None and self.continuity is not None:
+            where = shoulders_centre(
+                person,
+                decoded.intr,
+                decoded.depth,
+                frame.info.depth_scale,
+                self.p.min_keypoint_score,
+                self.p.depth_window,
+            )
+            operator = self.continuity.observe(person.track_id, where, frame.stamp)
+            if self.online.observe_operator(operator):
+                log.info("pointer: new operator (track %s): online correction reset", operator)
         out = []
         now = time.time()
         for mode in self.modes:

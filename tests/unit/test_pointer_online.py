@@ -328,20 +328,55 @@ def test_the_pointer_learns_from_confirmations_after_its_file_correction(tmp_pat
     assert off.online is None and off.confirm(_confirmation())[0] == "online_correction_off"  # type: ignore[index]
 
 
+def _arm(shoulder: np.ndarray, aim: np.ndarray) -> dict[str, np.ndarray]:
+    return {"right_shoulder": shoulder, "right_wrist": shoulder + 0.5 * (aim - shoulder)}
+
+
 def test_a_new_operator_resets_the_pointers_online_correction() -> None:
     ws = WorkspaceModel.from_corners("cam0", CORNERS)
     pointer = Pointer(scene_settings(["pointer.online_correction.enabled=true"]), ws)
-    shoulder = np.array([0.0, -0.2, 0.6])
-    aim = np.array([0.1, 0.1, 1.22])
-    pts = {"right_shoulder": shoulder, "right_wrist": shoulder + 0.5 * (aim - shoulder)}
+    pts = _arm(np.array([0.0, -0.2, 0.6]), np.array([0.1, 0.1, 1.22]))
     depth = depth_with(pts)
     first = person_at(pts).model_copy(update={"track_id": 1})
     _run(pointer, first, depth, 6)
     assert pointer.confirm(_confirmation()) is None
     assert _run(pointer, first, depth, 2).filter == "moving_average+online"
-    assert _run(pointer, first.model_copy(update={"track_id": 2}), depth, 6).filter == (
-        "moving_average"
+    # Someone else, half a metre to the side, takes the cell: what was learned is forgotten.
+    aside = _arm(np.array([-0.5, -0.2, 0.6]), np.array([-0.35, 0.1, 1.22]))
+    second = person_at(aside).model_copy(update={"track_id": 2})
+    assert _run(pointer, second, depth_with(aside), 6).filter == "moving_average"
+
+
+def test_the_operator_found_again_under_a_new_track_keeps_the_correction() -> None:
+    """The pose model loses the operator for a moment and the tracker starts a new id: the same
+    person where they stood, so the correction stays and their old track's confirmations count."""
+    ws = WorkspaceModel.from_corners("cam0", CORNERS)
+    pointer = Pointer(scene_settings(["pointer.online_correction.enabled=true"]), ws)
+    pts = _arm(np.array([0.0, -0.2, 0.6]), np.array([0.1, 0.1, 1.22]))
+    depth = depth_with(pts)
+    _run(pointer, person_at(pts).model_copy(update={"track_id": 1}), depth, 6)
+    assert pointer.confirm(_confirmation(track_id=1)) is None
+    moved = _arm(np.array([0.05, -0.2, 0.6]), np.array([0.1, 0.1, 1.22]))  # a step of 5 cm
+    again = person_at(moved).model_copy(update={"track_id": 2})
+    assert _run(pointer, again, depth_with(moved), 6).filter == "moving_average+online"
+    assert pointer.confirm(_confirmation(track_id=1)) is None  # the same operator's track
+    assert pointer.confirm(_confirmation(track_id=2)) is None
+    assert pointer.confirm(_confirmation(track_id=3))[0] == "other_operator"  # type: ignore[index]
+    # Without the reset rule every track is one session, as before the rule existed.
+    never = Pointer(
+        scene_settings(
+            [
+                "pointer.online_correction.enabled=true",
+                "pointer.online_correction.reset_on_new_operator=false",
+            ]
+        ),
+        ws,
     )
+    _run(never, person_at(pts).model_copy(update={"track_id": 1}), depth, 6)
+    assert never.confirm(_confirmation(track_id=1)) is None
+    aside = _arm(np.array([-0.5, -0.2, 0.6]), np.array([-0.35, 0.1, 1.22]))
+    other = person_at(aside).model_copy(update={"track_id": 9})
+    assert _run(never, other, depth_with(aside), 6).filter == "moving_average+online"
 
 
 def _selection(**extra: object) -> SelectionResult:
