@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from services.geometry import DistortionModel, Intrinsics
 from settings.sim import CameraConfig, SimConfig
 
 F64 = NDArray[np.float64]
@@ -33,20 +32,6 @@ class CameraIntrinsics:
     ppy: float
     model: str = "none"
     coeffs: Coeffs = (0.0, 0.0, 0.0, 0.0, 0.0)
-
-    def geometry(self) -> Intrinsics:
-        """The same camera as the geometry's intrinsics, distortion included, for code that
-        deprojects the sim's frames without a CameraInfo message."""
-        return Intrinsics(
-            width=self.width,
-            height=self.height,
-            fx=self.fx,
-            fy=self.fy,
-            ppx=self.ppx,
-            ppy=self.ppy,
-            model=DistortionModel(self.model),
-            coeffs=self.coeffs,
-        )
 
 
 def _unit(v: F64) -> F64:

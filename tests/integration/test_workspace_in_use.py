@@ -25,6 +25,7 @@ from services.workspace.model import WorkspaceModel
 from tests.helpers.net import Net
 from tests.helpers.paths import ROOT
 from tests.helpers.processes import deixis_cmd, last_json_line, run_deixis, wait_until
+from tests.helpers.sim_camera import geometry_intrinsics
 
 pytestmark = pytest.mark.integration
 
@@ -130,7 +131,7 @@ def test_a_bad_file_with_nothing_to_fall_back_on_stops_the_pointer_with_the_reas
 def test_after_calibration_up_reports_workplane_errors_that_agree(net: Net, tmp_path: Path) -> None:
     cfg = SimConfig()
     cell = SimulatedCell(cfg, 640, 480, 30.0)
-    intr = cell.intrinsics.geometry()
+    intr = geometry_intrinsics(cell.intrinsics)
     cal = ArucoCalibration(cfg.board, 20)
     for seq in range(60):
         frame = cell.render(seq)

@@ -11,6 +11,7 @@ from services.calibrate.aruco import ArucoCalibration, CalibrationError, Calibra
 from services.calibrate.truth import rotation_angle_deg, truth_errors
 from services.geometry import Intrinsics
 from services.sim import SimConfig, SimulatedCell
+from tests.helpers.sim_camera import geometry_intrinsics
 
 OTHER_POSE = {"seed": 3, "camera": {"position": (0.3, -0.6, 1.6)}}
 #: The pose the issue suggests: marker 100's lower edge falls just off the 640x480 image.
@@ -18,7 +19,7 @@ CUT_OFF_POSE = {"seed": 3, "camera": {"position": (0.3, -0.55, 1.5)}}
 
 
 def _intr(cell: SimulatedCell) -> Intrinsics:
-    return cell.intrinsics.geometry()
+    return geometry_intrinsics(cell.intrinsics)
 
 
 def _calibrate(

@@ -10,6 +10,7 @@ from services.geometry import Intrinsics, Plane, project
 from services.pointer.fingertip import FingertipSearch, find_fingertip
 from services.workspace.model import WorkspaceModel
 from tests.helpers.pointer_scene import CORNERS, INTR, paint_segment
+from tests.helpers.sim_camera import geometry_intrinsics
 
 PLANE = WorkspaceModel.from_corners("cam0", CORNERS).plane  # the table z = 1.2
 WRIST = np.array([0.1, -0.02, 0.9])
@@ -96,7 +97,7 @@ def test_the_rendered_fingertip_is_found_from_the_true_wrist_and_elbow() -> None
     cell = SimulatedCell(s.sim, cam.width, cam.height, cam.fps)
     normal, d = cell.plane
     plane = Plane(normal, d)
-    intr = cell.intrinsics.geometry()
+    intr = geometry_intrinsics(cell.intrinsics)
     errors = []
     for seq in range(0, 30 * 60, 13):
         if cell.pose_at(cell.time_of(seq)).phase != "holding":

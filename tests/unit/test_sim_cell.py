@@ -19,6 +19,7 @@ from services.sim.scene import (
     transform,
 )
 from settings.sim import BystanderConfig, CameraConfig
+from tests.helpers.sim_camera import geometry_intrinsics
 
 UPPER_BODY = ("nose", "left_shoulder", "right_shoulder", "left_wrist", "right_wrist")
 
@@ -66,7 +67,7 @@ def test_the_sims_intrinsics_as_the_geometrys_keep_every_field_and_the_distortio
         distortion_model="modified_brown_conrady", distortion_coeffs=(0.1, -0.05, 0.001, 0.002, 0.0)
     )
     i = SimulatedCell(SimConfig(camera=camera), 848, 480).intrinsics
-    g = i.geometry()
+    g = geometry_intrinsics(i)
     assert (g.width, g.height, g.fx, g.fy, g.ppx, g.ppy) == (
         i.width,
         i.height,

@@ -18,6 +18,7 @@ from services.sim import SimConfig, SimulatedCell
 from services.sim.scene import targets_workplane
 from services.workspace.model import WorkspaceModel
 from settings.sim import ObjectConfig
+from tests.helpers.sim_camera import geometry_intrinsics
 
 NAMES = [f"T{i}" for i in range(1, 11)]
 OTHER_POSE = {"seed": 3, "camera": {"position": (0.3, -0.6, 1.6)}}
@@ -26,7 +27,7 @@ STEP = 7
 
 
 def _intr(cell: SimulatedCell) -> Intrinsics:
-    return cell.intrinsics.geometry()
+    return geometry_intrinsics(cell.intrinsics)
 
 
 def _sample(
