@@ -136,7 +136,7 @@ def locate_hands(
     """
     joints = ("shoulder", "wrist", *EXTRA_JOINTS)
     names = [f"{h}_{j}" for h in hands for j in joints]
-    uv, scores = _pixels_and_scores(person, names)
+    uv, scores = pixels_and_scores(person, names)
     points, valid = deproject_keypoints(intr, depth, depth_scale, uv, scores, min_score, window)
     surface = points.copy()
     surface_z = points[:, 2].copy()
@@ -201,7 +201,7 @@ def locate_hands(
     return out
 
 
-def _pixels_and_scores(
+def pixels_and_scores(
     person: Person2D, names: Sequence[str]
 ) -> tuple[FloatArray, NDArray[np.float64]]:
     """The named keypoints' pixels (NaN where absent) and scores (0 where absent), in order,
@@ -245,7 +245,7 @@ def _eyes(
 ) -> tuple[FloatArray, Observation] | None:
     """Both eyes' midpoint, the joint "eyes" (None unless both deprojected), and its observation,
     is the mean of theirs, which deprojects to the midpoint up to the eyes' depth difference."""
-    uv, scores = _pixels_and_scores(person, ("left_eye", "right_eye"))
+    uv, scores = pixels_and_scores(person, ("left_eye", "right_eye"))
     points, valid = deproject_keypoints(intr, depth, depth_scale, uv, scores, min_score, window)
     if not bool(valid.all()):
         return None

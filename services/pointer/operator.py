@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from schemas.pose import Person2D
 from services.geometry import Intrinsics, deproject_keypoints, robust_depths
+from services.pointer.locate import pixels_and_scores
 
 FloatArray = NDArray[np.float64]
 
@@ -76,13 +77,7 @@ def shoulders_centre(
 ) -> FloatArray | None:
     """Where the person stands, as the mean of their confident shoulders deprojected (camera
     frame, metres); None when neither shoulder has a keypoint and depth."""
-    names = ("left_shoulder", "right_shoulder")
-    uv = np.full((2, 2), np.nan)
-    scores = np.zeros(2)
-    for i, name in enumerate(names):
-        kp = person.keypoints.get(name)
-        if kp is not None:
-            uv[i], scores[i] = (kp.u, kp.v), kp.score
+    uv, scores = pixels_and_scores(person, ("left_shoulder", "right_shoulder"))
     points, valid = deproject_keypoints(intr, depth, depth_scale, uv, scores, min_score, window)
     if not bool(valid.any()):
         return None
